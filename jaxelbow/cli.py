@@ -51,7 +51,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _persistent_compilation_cache() -> None:
+    """Keep compiled programs between runs (JAX's persistent compilation cache), so a second call of a
+    command does not compile again: ``$JAXELBOW_CACHE_DIR`` (empty: off), default
+    ``$XDG_CACHE_HOME/jaxelbow/jax`` (``~/.cache/jaxelbow/jax``). Set through JAX's environment
+    variables before JAX is imported; a user's own ``JAX_COMPILATION_CACHE_DIR`` wins."""
+    import os
+
+    where = os.environ.get("JAXELBOW_CACHE_DIR")
+    if where == "":
+        return
+    if where is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        where = os.path.join(base, "jaxelbow", "jax")
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", where)
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
+
+
 def main(argv: list[str] | None = None) -> int:
+    if argv is None:  # the console script (in-process callers keep their own JAX settings)
+        _persistent_compilation_cache()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -39,7 +39,7 @@ REQUIRED = ("name", "Params", "param_names", "param_units", "fit_params", "bound
             "simulate_channels", "output_times")
 
 #: model name -> "module:attribute" (imported on first use)
-MODELS = {"elbow": "jaxelbow.elbow.model:ELBOW"}
+MODELS = {"elbow": "jaxelbow.elbow.model:ELBOW", "body": "jaxelbow.body.model:BODY"}
 
 
 def check_model(model) -> None:

@@ -35,7 +35,8 @@ from .errors import InputError
 from .metrics import CoraOptions, CoraRating, Corridor, cora_batch, soft_cora_ratings
 from .metrics.surrogate import SoftCoraOptions
 
-__all__ = ["MODES", "ChannelReference", "Reference", "score", "iso_score", "reference_from_trace", "references_from_responses",
+__all__ = ["MODES", "ChannelReference", "Reference", "score", "iso_score", "reference_from_trace", "reference_from_traces",
+           "references_from_responses",
            "references_from_corridors", "load_references", "read_corridor_source"]
 
 #: How a response is rated against the tests (module docstring).
@@ -353,13 +354,29 @@ def reference_from_trace(condition: str, time, values, protocol, *, channel: str
                          source: str = "<memory>") -> Reference:
     """A one-trace reference (mode "mean"): ``values`` [SI] at ``time`` [s] on the protocol's
     output samples inside the trace's time range (and ``interval``)."""
-    t = np.asarray(time, float)
-    y = np.asarray(values, float)
-    if t.ndim != 1 or t.shape != y.shape or t.size < 2 or not (np.diff(t) > 0).all():
-        raise InputError(f"reference {source}: time and values must be 1-D of equal length with time increasing")
-    if not np.isfinite(y).all():
-        raise InputError(f"reference {source}: the test trace has non-finite values")
-    i0, i1 = _window([(float(t[0]), float(t[-1]))], protocol, interval, source)
+    return reference_from_traces(condition, {channel: (time, values)}, protocol, cora_options=cora_options,
+                                 interval=interval, source=source)
+
+
+def reference_from_traces(condition: str, traces: Mapping, protocol, *, weights: Mapping[str, float] | None = None,
+                          cora_options: CoraOptions = CoraOptions(), interval: tuple[float, float] | None = None,
+                          source: str = "<memory>") -> Reference:
+    """A reference of one test trace per channel (mode "mean"): ``traces`` = {channel: (time [s],
+    values [SI])}, weighted by ``weights`` (default equal), on the protocol's output samples inside
+    every trace's time range (and ``interval``)."""
+    if not traces:
+        raise InputError(f"reference {source}: no channels")
+    clean = {}
+    for name, (time, values) in traces.items():
+        t = np.asarray(time, float)
+        y = np.asarray(values, float)
+        if t.ndim != 1 or t.shape != y.shape or t.size < 2 or not (np.diff(t) > 0).all():
+            raise InputError(f"reference {source} ({name}): time and values must be 1-D of equal length with time increasing")
+        if not np.isfinite(y).all():
+            raise InputError(f"reference {source} ({name}): the test trace has non-finite values")
+        clean[name] = (t, y)
+    i0, i1 = _window([(float(t[0]), float(t[-1])) for t, _ in clean.values()], protocol, interval, source)
     grid = np.arange(i0, i1) * protocol.output_dt
-    return Reference(condition, i0, i1, protocol.output_dt, (ChannelReference(channel, 1.0, _on_grid(grid, t, y)),),
-                     "mean", cora_options, None, source)
+    w = _weights(list(clean), weights)
+    chans = tuple(ChannelReference(name, w[name], _on_grid(grid, t, y)) for name, (t, y) in clean.items())
+    return Reference(condition, i0, i1, protocol.output_dt, chans, "mean", cora_options, None, source)

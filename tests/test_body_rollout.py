@@ -31,10 +31,14 @@ def _one(out, i):
 
 
 @pytest.fixture(scope="module")
-def driver():
-    out = simulate(_batch(body_preset("relaxed_unaware"), body_preset("braced_unaware"), PASSIVE),
-                   BodyProtocol(scenario=BRAKING))
-    return {name: summarize(_one(out, i)) for i, name in enumerate(("relaxed", "braced", "passive"))}
+def driver_outputs():
+    return simulate(_batch(body_preset("relaxed_unaware"), body_preset("braced_unaware"), PASSIVE),
+                    BodyProtocol(scenario=BRAKING))
+
+
+@pytest.fixture(scope="module")
+def driver(driver_outputs):
+    return {name: summarize(_one(driver_outputs, i)) for i, name in enumerate(("relaxed", "braced", "passive"))}
 
 
 def test_seated_posture_is_static_without_load():
@@ -69,6 +73,36 @@ def test_pretensioned_belt_shortens_head_and_t1_excursion_of_a_passenger():
     rel_rot = abs(pre["head_pitch_peak_deg"] - std["head_pitch_peak_deg"]) / std["head_pitch_peak_deg"]
     assert rel_rot < rel_disp
     assert pre["belt_force_peak_n"] > std["belt_force_peak_n"]
+
+
+def test_the_stated_step_is_within_1_mm_of_a_quarter_step(driver):
+    """Step halving twice (Δt/4 = 0.25 ms) in 1.1 g braking: the head's peak forward excursion moves < 1 mm."""
+    fine = dataclasses.replace(BRAKING, dt_s=BRAKING.dt_s / 4)
+    res = summarize(simulate(protocol=BodyProtocol(scenario=fine, output_dt=BRAKING.dt_s), save="channels"))
+    coarse = driver["relaxed"]
+    assert abs(res["head_x_peak_mm"] - coarse["head_x_peak_mm"]) < 1.0, (res["head_x_peak_mm"], coarse["head_x_peak_mm"])
+    assert abs(res["head_x_peak_time_ms"] - coarse["head_x_peak_time_ms"]) <= 5.0
+
+
+def test_stick_figure_and_histories(driver_outputs, tmp_path):
+    from jaxelbow.body.figures import STICK_CHAINS, plot_body_run
+
+    one = _one(driver_outputs, 0)
+    stick = np.asarray(one.stick)
+    assert stick.shape == (len(one.time), 20, 3)
+    # the H-point (pelvis origin) is the pelvis channel's point: the same motion
+    assert np.allclose(stick[:, 0] - stick[0, 0], np.asarray(one.points)[:, 3], atol=1e-6)
+    path = tmp_path / "run.png"
+    fig = plot_body_run(path, one, "braking", literature=True)
+    assert path.stat().st_size > 10_000
+    sagittal, frontal, x, *_ = fig.axes
+    n_frames = 9  # 0, 100, ..., 800 ms
+    assert len(sagittal.lines) - n_frames == len(frontal.lines) == n_frames * len(STICK_CHAINS)  # + legend handles
+    labels = [t.get_text() for t in x.get_legend().get_texts()]
+    assert any("Carlsson" in s for s in labels) and "head CoG" in labels
+    with pytest.raises(InputError, match="save='trajectory'"):
+        plot_body_run(tmp_path / "no.png", one._replace(stick=None), "x")
+    assert not (tmp_path / "no.png").exists()
 
 
 def test_bad_input():

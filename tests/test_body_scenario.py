@@ -230,3 +230,41 @@ def test_yaw_refused_in_inertial_acceleration():
     np.testing.assert_allclose(inertial_acceleration(ok, 0.5), 0)
     with pytest.raises(InputError, match="not modelled yet"):
         jax.jit(inertial_acceleration)(p, 0.5)
+
+
+def test_a_sampled_pulse_runs_like_the_analytic_one(tmp_path):
+    """A CSV with the braking ramp's corners gives the braking scenario's pulse on the step grid, and
+    its pre-tensioner fires the lead before the (interpolated) 0.05 g onset."""
+    ref = load_scenario("braking")
+    path = tmp_path / "pulse.csv"
+    path.write_text("# braking ramp\ntime_s,ax_mps2,ay_mps2\n0,0,0\n0.2,%r,0\n2.0,%r,0\n" % (-1.1 * G, -1.1 * G))
+    s = sc.scenario_from_pulse(sc.read_pulse_csv(path), source=str(path))
+    assert (s.duration_s, s.dt_s, s.settle_s, s.kind) == (ref.duration_s, ref.dt_s, ref.settle_s, "vehicle")
+    a = sc.pulse_from_scenario(s)
+    b = sc.pulse_from_scenario(ref)
+    assert np.allclose(np.asarray(a.time_s), np.asarray(b.time_s))
+    assert np.abs(np.asarray(a.ax_mps2) - np.asarray(b.ax_mps2)).max() < 1e-5 and not np.asarray(a.ay_mps2).any()
+    assert math.isclose(s.onset_s, 0.2 * 0.05 / 1.1, rel_tol=1e-5)
+    hash(s)  # a static argument of the compiled run
+
+
+def test_a_sampled_pulse_must_start_at_the_onset(tmp_path):
+    path = tmp_path / "early.csv"
+    path.write_text("time_s,ax_mps2,ay_mps2\n-0.5,-2,0\n1,-2,0\n")
+    with pytest.raises(InputError, match=r"time_s=-0.5 s, before t = 0"):
+        sc.scenario_from_pulse(sc.read_pulse_csv(path), source=str(path))
+    path.write_text("time_s,ax_mps2,ay_mps2\n-1,0,0\n0,0,0\n")
+    with pytest.raises(InputError, match="must run past t = 0"):
+        sc.scenario_from_pulse(sc.read_pulse_csv(path), source=str(path))
+
+
+def test_command_line_pulse_errors_are_one_line(tmp_path, capsys):
+    from jaxelbow.cli import main
+
+    path = tmp_path / "p.csv"
+    path.write_text("time_s,ax_mps2\n0,0\n1,-10\n")
+    assert main(["body", "simulate", "--pulse", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "missing column(s) ay_mps2" in err[0]
+    assert main(["body", "simulate", "--pulse", str(path), "--scenario", "braking"]) == 2
+    assert "give one of them" in capsys.readouterr().err

@@ -240,7 +240,8 @@ class BodyDimensions(NamedTuple):
     sternum_depth: upper sternum ahead of the trunk axis at the T1 level (choice: 0.04 H).
     clavicle_forward, clavicle_lateral: the belt's mid-clavicle point ahead of and beside the trunk
     axis at the suprasternale level (choice: 0.03 H, 0.045 H). grip: hand grip point from the elbow
-    (r_h of ``docs/model.md`` §3).
+    (r_h of ``docs/model.md`` §3). wrist: wrist joint centre from the elbow (the forearm length L_f,
+    where the elbow test hangs its jerk load).
     """
 
     hip_half_width: jnp.ndarray
@@ -252,6 +253,7 @@ class BodyDimensions(NamedTuple):
     clavicle_forward: jnp.ndarray
     clavicle_lateral: jnp.ndarray
     grip: jnp.ndarray
+    wrist: jnp.ndarray
 
 
 def _inertia(m, L, rg):
@@ -259,7 +261,7 @@ def _inertia(m, L, rg):
 
 
 def _forearm_hand(H, M, sex: str, t):
-    """(mass, length, com from the elbow, inertia [I_x, I_y, I_z], grip r_h) of one forearm + hand."""
+    """(mass, length, com from the elbow, inertia [I_x, I_y, I_z], grip r_h, wrist L_f) of one forearm + hand."""
     fa, hd = t["forearm"], t["hand_dac3"]
     if sex == "male":  # exactly the elbow model (docs/model.md §3)
         arm = arm_segments(Subject(height_m=H, forearm_hand_kg=FOREARM_HAND_PER_BODY_MASS * M))
@@ -280,7 +282,7 @@ def _forearm_hand(H, M, sex: str, t):
     I_y = I_elbow - m * c**2
     I_x = m_f * ((fa.rg[0] * L_f) ** 2 + r_f**2) + m_h * ((hd.rg[0] * L_h) ** 2 + r_h**2) - m * c**2
     I_z = m_f * (fa.rg[2] * L_f) ** 2 + m_h * (hd.rg[2] * L_h) ** 2
-    return m, L_f + L_h, c, jnp.stack([I_x, I_y, I_z], axis=-1), r_h
+    return m, L_f + L_h, c, jnp.stack([I_x, I_y, I_z], axis=-1), r_h, L_f
 
 
 def _one_sex(H, M, sex: str):
@@ -321,7 +323,7 @@ def _one_sex(H, M, sex: str):
         r = t[name]
         m = r.mass * M
         limbs[name] = axial(m, L[name], r.com * L[name], _inertia(m, L[name], r.rg), sign=-1.0)
-    m_fh, L_fh, c_fh, I_fh, r_h = _forearm_hand(H, M, sex, t)
+    m_fh, L_fh, c_fh, I_fh, r_h, L_f = _forearm_hand(H, M, sex, t)
     limbs["forearm_hand"] = axial(m_fh, L_fh, c_fh, I_fh, sign=-1.0)
 
     # foot: long axis x (heel -> toe) at half the ankle height below the ankle
@@ -348,6 +350,7 @@ def _one_sex(H, M, sex: str):
         clavicle_forward=0.03 * H + zero,
         clavicle_lateral=0.045 * H + zero,
         grip=r_h + zero,
+        wrist=L_f + zero,
     )
     props = SegmentProperties(*(jnp.stack([seg[s][i] for s in SEGMENTS], axis=-1 if i in (0, 1, 2) else -2)
                                 for i in range(5)))

@@ -41,7 +41,8 @@ conaffinity = 0).
 Sites (:data:`SITES`): ``head_cg`` (head CoM), ``t1`` (top of the thorax at the neck joint),
 ``upper_sternum`` (front of the thorax at the T1 level), ``h_point`` (pelvis, mid-point of the hip
 joint centres), ``hip_r``/``hip_l`` (hip joint centres), ``clavicle_r``/``clavicle_l`` (shoulder-belt
-anchor on the clavicle), ``grip_r``/``grip_l`` (the elbow model's grip point r_h on the forearm_hand),
+anchor on the clavicle), ``grip_r``/``grip_l`` (the elbow model's grip point r_h on the forearm_hand), ``wrist_r``/``wrist_l``
+(the wrist joint centre, L_f from the elbow),
 ``heel_r``/``heel_l`` and ``toe_r``/``toe_l`` (heel and toe tip at the sole).
 
 Initial posture: :func:`posture_qpos` reads ``data/body/posture.csv`` (``driver``, ``passenger``);
@@ -61,6 +62,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Mapping
 from functools import cache
 
 import jax
@@ -134,7 +136,7 @@ DOF_NAMES = tuple(f"{name}_{axis}" for name, _, axes in JOINTS for axis in axes)
 SITES = {
     "head_cg": "head", "t1": "thorax", "upper_sternum": "thorax", "clavicle_r": "thorax", "clavicle_l": "thorax",
     "h_point": "pelvis", "hip_r": "pelvis", "hip_l": "pelvis", "grip_r": "forearm_hand_r", "grip_l": "forearm_hand_l",
-    "heel_r": "foot_r", "heel_l": "foot_l", "toe_r": "foot_r", "toe_l": "foot_l",
+    "wrist_r": "forearm_hand_r", "wrist_l": "forearm_hand_l", "heel_r": "foot_r", "heel_l": "foot_l", "toe_r": "foot_r", "toe_l": "foot_l",
 }
 
 # display capsule radius / stature (the foot: half the ankle height)
@@ -172,6 +174,7 @@ def _layout(subject: BodySubject) -> dict:
         sites[f"clavicle_{side}"] = v(d.clavicle_forward, sgn * d.clavicle_lateral, L["thorax"])
         sites[f"hip_{side}"] = v(0.0, sgn * d.hip_half_width, 0.0)
         sites[f"grip_{side}"] = v(0.0, 0.0, -d.grip)
+        sites[f"wrist_{side}"] = v(0.0, 0.0, -d.wrist)
         sites[f"heel_{side}"] = v(-d.heel_offset, 0.0, -d.ankle_height)
         sites[f"toe_{side}"] = v(L[f"foot_{side}"] - d.heel_offset, 0.0, -d.ankle_height)
 
@@ -191,7 +194,8 @@ def _layout(subject: BodySubject) -> dict:
 
 
 def _numeric_layout(subject: BodySubject) -> dict:
-    with jax.enable_x64(True):
+    # concrete numbers even when a plant is first built inside a jit trace
+    with jax.enable_x64(True), jax.ensure_compile_time_eval():
         lay = _layout(BodySubject(*(float(x) for x in subject)))
         return jax.tree_util.tree_map(lambda a: np.asarray(a, dtype=np.float64), lay)
 
@@ -234,19 +238,39 @@ def postures() -> tuple[str, ...]:
     return tuple(_posture_table())
 
 
-def _posture_angles(posture: str) -> dict[str, float]:
+def _posture_angles(posture) -> dict[str, float]:
+    """A posture's angles [deg] by DOF name: a name of ``data/body/posture.csv`` or a mapping."""
+    if isinstance(posture, Mapping):
+        valid = set(DOF_NAMES) | {"root_pitch"}
+        for dof, deg in posture.items():
+            if dof not in valid:
+                raise InputError(f"unknown dof {dof!r} in posture; valid: root_pitch, {', '.join(DOF_NAMES)}")
+            if not isinstance(deg, (int, float)) or not math.isfinite(deg):
+                raise InputError(f"posture angle {dof}={deg!r} deg is not a finite number")
+        return {k: float(v) for k, v in posture.items()}
     table = _posture_table()
     if posture not in table:
         raise InputError(f"unknown posture {posture!r}; valid: {', '.join(table)}")
     return table[posture]
 
 
-def _qpos_vector(posture: str) -> np.ndarray:
+def _qpos_vector(posture) -> np.ndarray:
     """qpos in this builder's order: root (pos 3, quat 4) then :data:`DOF_NAMES` [m, -, rad]."""
     ang = _posture_angles(posture)
     pitch = math.radians(ang.get("root_pitch", 0.0))
     root = [0.0, 0.0, 0.0, math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0]
     return np.array(root + [math.radians(ang.get(n, 0.0)) for n in DOF_NAMES])
+
+
+def _axis_quat(axis, angle: float) -> np.ndarray:
+    a = np.asarray(axis, float)
+    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * a / np.linalg.norm(a)])
+
+
+def _quat_mul(a, b) -> np.ndarray:
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, np.asarray(a, float), np.asarray(b, float))
+    return out
 
 
 def posture_qpos(model: mujoco.MjModel, posture: str = "driver") -> np.ndarray:
@@ -276,10 +300,24 @@ def posture_qpos(model: mujoco.MjModel, posture: str = "driver") -> np.ndarray:
 
 # ---------------------------------------------------------------- the model
 
-def build_spec(subject: BodySubject = DEFAULT_BODY_SUBJECT, posture: str = "driver") -> mujoco.MjSpec:
-    """The occupant as a ``mujoco.MjSpec`` for ``subject`` with keyframe 0 = ``posture`` (module docstring)."""
+def build_spec(subject: BodySubject = DEFAULT_BODY_SUBJECT, posture="driver", *, free_joints=None) -> mujoco.MjSpec:
+    """The occupant as a ``mujoco.MjSpec`` for ``subject`` with keyframe 0 = ``posture`` (module docstring).
+
+    ``posture``: a name of ``data/body/posture.csv`` or a mapping {DOF name or ``root_pitch``: deg}.
+    ``free_joints``: None (every joint and the free root), or the names of the joints (:data:`JOINTS`)
+    that stay free: every other joint is locked at its posture angle (the child body is fixed to its
+    parent in that orientation, no DOF) and the pelvis is fixed to the world (the elbow test on the
+    whole body locks all but one elbow).
+    """
     validate_body_subject(subject)
     qpos = _qpos_vector(posture)
+    names = [j for j, _, _ in JOINTS]
+    if free_joints is not None:
+        free_joints = tuple(free_joints)
+        for j in free_joints:
+            if j not in names:
+                raise InputError(f"unknown joint {j!r}; valid: {', '.join(names)}")
+    angle = dict(zip(DOF_NAMES, qpos[7:]))
     lay = _numeric_layout(subject)
     idx = {s: i for i, s in enumerate(SEGMENTS)}
 
@@ -296,11 +334,21 @@ def build_spec(subject: BodySubject = DEFAULT_BODY_SUBJECT, posture: str = "driv
     bodies = {"world": spec.worldbody}
     for s in SEGMENTS:  # parents come first in SEGMENTS: depth-first order = body order = DOF order
         i = idx[s]
-        b = bodies[PARENT[s]].add_body(name=s, pos=lay["pos"][s].tolist(), explicitinertial=True,
+        locked = free_joints is not None and (s == "pelvis" or _JOINT_OF[s][0] not in free_joints)
+        quat = np.array([1.0, 0.0, 0.0, 0.0])
+        if locked and s == "pelvis":
+            quat = qpos[3:7]
+        elif locked:
+            jname, axes = _JOINT_OF[s]
+            for axis, vec in axes.items():  # intrinsic, in the joint's axis order (module docstring)
+                quat = _quat_mul(quat, _axis_quat(vec, angle[f"{jname}_{axis}"]))
+        b = bodies[PARENT[s]].add_body(name=s, pos=lay["pos"][s].tolist(), quat=quat.tolist(), explicitinertial=True,
                                        mass=float(lay["mass"][i]), ipos=lay["ipos"][i].tolist(),
                                        inertia=lay["inertia"][i].tolist(), iquat=[1.0, 0.0, 0.0, 0.0])
         bodies[s] = b
-        if s == "pelvis":
+        if locked:
+            pass
+        elif s == "pelvis":
             b.add_freejoint(name=ROOT_JOINT)
         else:
             jname, axes = _JOINT_OF[s]
@@ -314,13 +362,15 @@ def build_spec(subject: BodySubject = DEFAULT_BODY_SUBJECT, posture: str = "driv
                    contype=0, conaffinity=0, rgba=[0.8, 0.6, 0.5, 0.6])
     for name, seg in SITES.items():
         bodies[seg].add_site(name=name, pos=lay["sites"][name].tolist(), size=[0.01, 0.01, 0.01])
-    spec.add_key(name=posture, qpos=qpos.tolist())
+    if free_joints is not None:
+        qpos = np.array([angle[f"{j}_{a}"] for j, _, axes in JOINTS if j in free_joints for a in axes])
+    spec.add_key(name=posture if isinstance(posture, str) else "posture", qpos=qpos.tolist())
     return spec
 
 
-def build_model(subject: BodySubject = DEFAULT_BODY_SUBJECT, posture: str = "driver") -> mujoco.MjModel:
+def build_model(subject: BodySubject = DEFAULT_BODY_SUBJECT, posture="driver", *, free_joints=None) -> mujoco.MjModel:
     """Compile :func:`build_spec`."""
-    return build_spec(subject, posture).compile()
+    return build_spec(subject, posture, free_joints=free_joints).compile()
 
 
 @cache

@@ -35,7 +35,13 @@ from ..control import delay_init, delay_lag, delay_length, delay_push, delay_rea
 from ..errors import InputError
 from .controller import GROUPS, BodyParams, dof_group_index
 
-__all__ = ["BodyProtocol", "BodyOutputs", "CHANNEL_SITES", "ONSET_THRESHOLD_N_M", "simulate", "summarize", "plant_for"]
+__all__ = ["BodyProtocol", "BodyOutputs", "SAVE", "STICK_SITES", "CHANNEL_SITES", "ONSET_THRESHOLD_N_M", "simulate", "summarize", "plant_for"]
+
+#: What :func:`simulate` keeps: "trajectory" (every field, the stick figure's points included) or
+#: "channels" (no stick points: the memory a large batch needs).
+SAVE = ("trajectory", "channels")
+#: Sites that end the stick figure's chains: hands (grip), toes, head CoG.
+STICK_SITES = ("grip_r", "grip_l", "toe_r", "toe_l", "head_cg")
 
 #: Output channels that follow a site (docs/channels.md): displacement relative to the vehicle, J211.
 CHANNEL_SITES = {"head": "head_cg", "t1": "t1", "chest": "upper_sternum", "pelvis": "h_point"}
@@ -84,6 +90,11 @@ class BodyProtocol:
         return self.scenario.dt_s
 
     @property
+    def duration(self) -> float:
+        """Length of the record after t = 0 [s] (the scenario's ``duration_s``)."""
+        return self.scenario.duration_s
+
+    @property
     def substeps(self) -> int:
         return int(round(self.output_dt / self.dt))
 
@@ -126,6 +137,10 @@ class BodyOutputs(NamedTuple):
     joint_angle: jnp.ndarray  # (..., n, 30): joint angles [rad]
     active_torque: jnp.ndarray  # (..., n, 30): τ_a − τ_0, the reflexive/voluntary part [N m]
     belt_force: jnp.ndarray  # (..., n): total belt tension [N]
+    #: (..., n, 20, 3) or None (``save="channels"``): the stick figure's points in the vehicle (J211) frame
+    #: [m], absolute (the H-point's settled position near the origin): the 15 segment origins (joint
+    #: centres, :data:`jaxelbow.body.anthropometry.SEGMENTS` order) then :data:`STICK_SITES`
+    stick: jnp.ndarray | None = None
 
 
 def _rotvec(R):
@@ -144,11 +159,12 @@ class BodyPlant:
     dofs: tuple[str, ...]
     restraints: tuple = field(default=())
 
-    @cached_property
+    @property
     def mjx_model(self):
-        from .._mjx import mjx
+        """The MJX model in the current default float width (float64 under ``jax.enable_x64``)."""
+        from .._mjx import put_model_cached
 
-        return mjx().put_model(self.model)
+        return put_model_cached(self, self.model)
 
     @cached_property
     def body_ids(self) -> dict:
@@ -171,6 +187,12 @@ class BodyPlant:
         if missing:
             raise InputError(f"the body model has no site {missing[0]!r}")
         return np.array(ids, np.int32)
+
+    @cached_property
+    def stick_site_ids(self) -> np.ndarray:
+        import mujoco
+
+        return np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s) for s in STICK_SITES], np.int32)
 
     @cached_property
     def segment_of_dof(self) -> np.ndarray:
@@ -229,7 +251,7 @@ class _Carry(NamedTuple):
     p0: jnp.ndarray  # (4, 3) channel sites at t = 0
 
 
-def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passive, m):
+def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passive, m, stick: bool = False):
     """One parameter set: the settling phase, then the record, in one scan (one compiled
     ``mjx.step``). Returns the BodyOutputs fields but time, on the output grid from the record's start."""
     from .._mjx import mjx
@@ -237,11 +259,12 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
     mjx = mjx()
 
     from .passive import passive_moment
-    from .restraints import forces_to_xfrc, place, site_forces
-    from .scenario import inertial_acceleration, pulse_from_scenario
+    from .restraints import place
+    from .scenario import pulse_from_scenario
 
     dtype = m.opt.timestep.dtype
     dt = protocol.dt
+    m = m.replace(opt=m.opt.replace(timestep=jnp.asarray(dt, dtype)))  # the scenario's step, not the built model's
     S = protocol.substeps
     n_dof = len(plant.dofs)
     groups = dof_group_index(plant.dofs)
@@ -271,7 +294,7 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
     lag = delay_lag(lat, dt, length)
 
     scenario = protocol.scenario
-    pulse = pulse_from_scenario(scenario, dt, scenario.duration_s) if scenario.pulse is not None else None
+    pulse = pulse_from_scenario(scenario, dt, scenario.duration_s) if scenario.has_motion else None
     t_pre = _pretension_time(scenario) if protocol.belt == "pretensioned" else None
     pre_force = scenario.pretension.force_N
 
@@ -293,11 +316,6 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
         edot = -(qd + w_seg * jnp.sum(jnp.take(omega, seg, axis=0) * jnt_axis, axis=-1))
         return q, qd, e, edot
 
-    def site_vel(d):
-        w = d.cvel[site_body, :3]
-        v = d.cvel[site_body, 3:]
-        return v + jnp.cross(w, d.site_xpos - d.subtree_com[1])
-
     # Damping that MuJoCo's implicitfast integrator treats implicitly (dof_damping): the passive
     # elements' lower, direction-independent damping, plus the settling phase's derivative gain.
     # Explicit, a stiff mode of the short neck segment between its two joints went unstable.
@@ -305,17 +323,14 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
     damping_record = jnp.zeros(m.nv, dtype).at[6:].set(c_implicit)
     damping_settle = damping_record.at[6:].add(kd_s)
 
+    loads = Loads(R, site_body, nbody, body_mass, pulse, t_pre, pre_force)
+
     def physics(d, tau_joint, t, loaded, settling):
-        fired = 0.0 if t_pre is None else jax.nn.sigmoid((t - t_pre) / 2e-3) * loaded
-        f, tension = site_forces(R, d.site_xpos, site_vel(d), fired, pre_force)
-        xfrc = forces_to_xfrc(R, site_body, nbody, d.site_xpos, d.xipos, f)
-        if pulse is not None:
-            a = inertial_acceleration(pulse, jnp.maximum(t, 0.0)) * loaded
-            xfrc = xfrc.at[:, :3].add(body_mass[:, None] * a)
+        xfrc, tension = external_loads(loads, d.site_xpos, d.cvel, d.subtree_com, d.xipos, t, loaded)
         qfrc = jnp.zeros_like(d.qvel).at[6:].set(tau_joint)
         mt = m.replace(dof_damping=jnp.where(settling, damping_settle, damping_record))
         d = mjx.step(mt, d.replace(qfrc_applied=qfrc, xfrc_applied=xfrc))
-        return d, jnp.sum(tension)
+        return d, tension
 
     n_settle = protocol.settle_steps // S * S  # a whole number of output groups
 
@@ -331,8 +346,7 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
         tau_hold = c.tau0 - kp_s * (q - c.q_ref) + ki_s * c.integ
         c = _Carry(d, jnp.where(reset, 0.0, c.integ), jax.tree.map(lambda x: jnp.where(reset, 0.0, x), c.line),
                    jnp.where(reset, q, c.q_ref), jnp.where(reset, d.xmat[head_b], c.R_head),
-                   jnp.where(reset, d.xmat[thorax_b], c.R_thorax), jnp.where(reset, tau_hold, c.tau0),
-                   jnp.where(reset, d.site_xpos[sites], c.p0))
+                   jnp.where(reset, d.xmat[thorax_b], c.R_thorax), jnp.where(reset, tau_hold, c.tau0), c.p0)
         q, qd, e, edot = sense(d, c)
         k = n - n_settle  # the record's step index (negative while settling)
         line, taps = delay_push(c.line, lag, jnp.maximum(k, 0), (e, edot))
@@ -343,15 +357,21 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
         tau_set = c.tau0 + kp_s * e_joint + ki_s * c.integ  # its damping kd_s acts implicitly (dof_damping)
         tau_a = jnp.where(settling, tau_set, tau_pid)
         t = protocol.t_start + k * dt
-        out = (d.site_xpos[sites] - c.p0, _rotvec(d.xmat[head_b] @ c.R_head.T),
-               _rotvec(d.xmat[thorax_b] @ c.R_thorax.T), q, tau_a - c.tau0)  # the state at t
         tau_p = passive_moment(q, qd, pas) + c_implicit * qd  # the implicit part is MuJoCo's
         d, belt = physics(d, tau_a + tau_p, t, recording, settling)
+        # mjx.step computes the kinematics of the state at t before it integrates: the outputs at t
+        # come from them (the loads and the sensed orientations above used the previous step's)
+        p0 = jnp.where(reset, d.site_xpos[sites], c.p0)
+        out = (d.site_xpos[sites] - p0, _rotvec(d.xmat[head_b] @ c.R_head.T),
+               _rotvec(d.xmat[thorax_b] @ c.R_thorax.T), q, tau_a - c.tau0)
+        if stick:
+            out = out + (jnp.concatenate([d.xpos[1:], d.site_xpos[plant.stick_site_ids]]),)
         out = out + (belt,)
         integ = c.integ + dt * jnp.where(settling, e_joint, e_d)
         line = jax.tree.map(lambda new, old: jnp.where(settling, old, new), line, c.line)
-        return c._replace(d=d, integ=integ, line=line), out
+        return c._replace(d=d, integ=integ, line=line, p0=p0), out
 
+    @jax.checkpoint  # reverse-mode AD stores one carry per output sample and recomputes the steps
     def group(c, j):  # S steps; the outputs at the group's first step (the state at its time)
         c, outs = jax.lax.scan(step, c, j * S + jnp.arange(S))
         return c, jax.tree.map(lambda o: o[0], outs)
@@ -363,9 +383,44 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
     _, outs = jax.lax.scan(group, c0, jnp.arange(n_groups))
     if not protocol.keep_settling:
         outs = jax.tree.map(lambda o: o[n_settle // S:], outs)  # the record, from t = 0
-    pts, head, torso, qs, tau, belt = outs
     j211 = jnp.asarray([1.0, -1.0, -1.0], dtype)  # model (x fwd, y left, z up) -> J211 (x fwd, y right, z down)
-    return pts * j211, head * j211, torso * j211, qs, tau, belt
+    if stick:
+        pts, head, torso, qs, tau, sp, belt = outs
+    else:
+        (pts, head, torso, qs, tau, belt), sp = outs, None
+    return pts * j211, head * j211, torso * j211, qs, tau, belt, None if sp is None else sp * j211
+
+
+class Loads(NamedTuple):
+    """What the external loads need besides the state (:func:`external_loads`)."""
+
+    restraints: object  # placed restraints (jaxelbow.body.restraints.place)
+    site_body: np.ndarray  # (nsite,) body of each site
+    nbody: int
+    body_mass: jnp.ndarray  # (nbody,) [kg]
+    pulse: object  # jaxelbow.body.scenario.Pulse or None (no vehicle motion)
+    t_pre: float | None  # when the pre-tensioner fires [s], or None
+    pre_force: float  # its force [N]
+
+
+def external_loads(L: Loads, site_xpos, cvel, subtree_com, xipos, t, loaded):
+    """(xfrc_applied (nbody, 6), total belt tension) from MuJoCo's state arrays (the same in MJX and C
+    MuJoCo): seat, floor, wheel and belt penalties at the sites and the inertial field −m·a_vehicle
+    on every body from the record's start (``loaded`` = 0 while settling). One implementation for the
+    rollout and the C MuJoCo cross-check (jaxelbow.body.crosscheck)."""
+    from .restraints import forces_to_xfrc, site_forces
+    from .scenario import inertial_acceleration
+
+    w = cvel[L.site_body, :3]
+    v = cvel[L.site_body, 3:]
+    vel = v + jnp.cross(w, site_xpos - subtree_com[1])  # cvel is about the root's subtree CoM
+    fired = 0.0 if L.t_pre is None else jax.nn.sigmoid((t - L.t_pre) / 2e-3) * loaded
+    f, tension = site_forces(L.restraints, site_xpos, vel, fired, L.pre_force)
+    xfrc = forces_to_xfrc(L.restraints, L.site_body, L.nbody, site_xpos, xipos, f)
+    if L.pulse is not None:
+        a = inertial_acceleration(L.pulse, jnp.maximum(t, 0.0)) * loaded
+        xfrc = xfrc.at[:, :3].add(L.body_mass[:, None] * a)
+    return xfrc, jnp.sum(tension)
 
 
 def _pretension_time(scenario) -> float:
@@ -374,7 +429,7 @@ def _pretension_time(scenario) -> float:
     pre-tensioner on; a scenario without its settings (force 0) is refused."""
     import dataclasses
 
-    if scenario.pulse is None:
+    if not scenario.has_motion:
         raise InputError(f"scenario {scenario.name!r} has no vehicle pulse: a pre-tensioned belt has nothing to precede")
     if not scenario.pretension.force_N > 0:
         raise InputError(f"scenario {scenario.name!r} has no pre-tensioner settings ([pretension] force_N, lead_s): "
@@ -385,18 +440,20 @@ def _pretension_time(scenario) -> float:
 
 
 def simulate(params=None, protocol: BodyProtocol = BodyProtocol(), *, subject=None, condition: str = "relaxed_unaware",
-             passive_only: bool = False):
+             passive_only: bool = False, save: str = "trajectory"):
     """Simulate the occupant under ``protocol`` for one parameter set or a batch (leading axis).
 
     ``params``: :class:`BodyParams` (default: the preset of ``condition``). ``passive_only``: no
-    active torques after t = 0 (the holding torque stays: the occupant is not dropped). Returns
-    :class:`BodyOutputs`.
+    active torques after t = 0 (the holding torque stays: the occupant is not dropped). ``save``:
+    :data:`SAVE`. Returns :class:`BodyOutputs`.
     """
     from .controller import body_preset
     from .passive import load_passive
 
     if not isinstance(protocol, BodyProtocol):
         raise InputError(f"protocol must be a BodyProtocol, got {type(protocol).__name__}")
+    if save not in SAVE:
+        raise InputError(f"save={save!r}; valid: {', '.join(SAVE)}")
     params = body_preset(condition) if params is None else params
     if not isinstance(params, BodyParams):
         raise InputError(f"params must be a BodyParams, got {type(params).__name__}")
@@ -410,9 +467,9 @@ def simulate(params=None, protocol: BodyProtocol = BodyProtocol(), *, subject=No
     if len(shape) > 1:
         raise InputError(f"body params take at most one batch axis, got shape {shape}")
     p = BodyParams(*(jnp.broadcast_to(x, shape) for x in leaves))
-    run = _compiled(plant, protocol, bool(shape))
-    pts, head, torso, qs, tau, belt = run(p, passive, plant.mjx_model)
-    return BodyOutputs(protocol.times(), pts, head, torso, qs, tau, belt)
+    run = _compiled(plant, protocol, bool(shape), save == "trajectory")
+    pts, head, torso, qs, tau, belt, stick = run(p, passive, plant.mjx_model)
+    return BodyOutputs(protocol.times(), pts, head, torso, qs, tau, belt, stick)
 
 
 _RUNS: dict = {}
@@ -434,11 +491,11 @@ def _validate(params: BodyParams, protocol: BodyProtocol) -> None:
                              f"(max_latency={protocol.max_latency!r} s)")
 
 
-def _compiled(plant, protocol, batched):
-    key = (id(plant), protocol, batched)
+def _compiled(plant, protocol, batched, stick=False):
+    key = (id(plant), protocol, batched, stick)
     if key not in _RUNS:
         def one(p, pas, m):
-            return _run_one(p, plant, protocol, pas, m)
+            return _run_one(p, plant, protocol, pas, m, stick)
 
         _RUNS[key] = jax.jit(jax.vmap(one, in_axes=(0, None, None)) if batched else one)
     return _RUNS[key]

@@ -49,8 +49,12 @@ from ..errors import InputError
 __all__ = [
     "G", "MAX_ACCEL_G", "Pulse", "PulseSpec", "PretensionSpec", "ElbowJerkSpec", "Scenario", "SCENARIO_KINDS",
     "PULSE_KINDS", "scenarios_dir", "list_scenarios", "load_scenario", "parse_scenario", "pulse_from_scenario",
-    "read_pulse_csv", "inertial_acceleration", "j211_to_model",
+    "read_pulse_csv", "scenario_from_pulse", "inertial_acceleration", "j211_to_model", "ONSET_G",
 ]
+
+#: The onset of a sampled pulse (for a pre-tensioner's lead): the first sample where the horizontal
+#: acceleration reaches this [g] (choice: 0.05 g, above the noise of a logged vehicle signal).
+ONSET_G = 0.05
 
 #: Standard gravity used to convert the files' g to m/s² (the elbow model's g, docs/model.md §4).
 G = 9.81
@@ -145,14 +149,40 @@ class Scenario:
     pretension: PretensionSpec = PretensionSpec()
     elbow_jerk: ElbowJerkSpec | None = None
     source: str = "<memory>"
+    #: a sampled pulse instead of ``pulse`` (a user's CSV; :func:`scenario_from_pulse`): (time_s, ax_mps2,
+    #: ay_mps2) tuples, J211, SI
+    samples: tuple | None = None
+
+    @property
+    def has_motion(self) -> bool:
+        """Whether the vehicle moves (an analytic or a sampled pulse)."""
+        return self.pulse is not None or self.samples is not None
+
+    @property
+    def onset_s(self) -> float | None:
+        """The pulse's onset: its analytic onset, or for a sampled pulse the time where |a| first
+        reaches :data:`ONSET_G` (interpolated between samples; the last sample's time if it never
+        does); None without vehicle motion."""
+        if self.pulse is not None:
+            return self.pulse.onset_s if "ramp" in self.pulse.kind else self.pulse.sine_onset_s
+        if self.samples is not None:
+            t, ax, ay = (np.asarray(x, float) for x in self.samples)
+            a, thr = np.hypot(ax, ay), ONSET_G * G
+            over = np.flatnonzero(a >= thr)
+            if not over.size:
+                return float(t[-1])
+            k = int(over[0])
+            if k == 0:
+                return float(t[0])
+            return float(t[k - 1] + (thr - a[k - 1]) / (a[k] - a[k - 1]) * (t[k] - t[k - 1]))  # linear between samples
+        return None
 
     @property
     def pretension_time_s(self) -> float | None:
         """When the pre-tensioner fires (pulse onset − lead), or None when it is off."""
-        if not self.pretension.enabled or self.pulse is None:
+        if not self.pretension.enabled or not self.has_motion:
             return None
-        onset = self.pulse.onset_s if "ramp" in self.pulse.kind else self.pulse.sine_onset_s
-        return onset - self.pretension.lead_s
+        return self.onset_s - self.pretension.lead_s
 
 
 # --------------------------------------------------------------------------- shipped files
@@ -385,10 +415,14 @@ def pulse_from_scenario(spec: Scenario, dt: float | None = None, duration: float
     t = t0 + dt * np.arange(n)
     if t[-1] < duration - 1e-12 * max(1.0, abs(duration)):
         t = np.append(t, duration)
-    if spec.pulse is None:
-        ax = ay = np.zeros_like(t)
-    else:
+    if spec.pulse is not None:
         ax, ay = _pulse_values(spec.pulse, t)
+    elif spec.samples is not None:  # a sampled pulse: linear interpolation, zero before its first sample
+        ts, axs, ays = (np.asarray(x, float) for x in spec.samples)
+        ax = np.interp(t, ts, axs, left=0.0)
+        ay = np.interp(t, ts, ays, left=0.0)
+    else:
+        ax = ay = np.zeros_like(t)
     return Pulse(jnp.asarray(t), jnp.asarray(ax), jnp.asarray(ay), None)
 
 
@@ -442,7 +476,29 @@ def read_pulse_csv(path: str | Path) -> Pulse:
         prev_t, prev_line = t, lineno
     if len(out["time_s"]) < 2:
         raise InputError(f"{path}: {len(out['time_s'])} data row(s); a pulse needs at least 2")
-    return Pulse(*(jnp.asarray(np.array(out[c], dtype=float)) for c in required), None)
+    return Pulse(*(np.array(out[c], dtype=float) for c in required), None)  # float64 whatever JAX's default
+
+
+def scenario_from_pulse(pulse: Pulse, *, name: str = "pulse", base: str = "braking", source: str = "<memory>") -> Scenario:
+    """A vehicle scenario that runs a sampled pulse (``read_pulse_csv``): the record runs from t = 0 to
+    the pulse's last sample; before its first sample the vehicle does not accelerate. Step, settling
+    time and pre-tensioner settings come from the shipped scenario ``base`` (its pre-tensioner fires
+    ``lead_s`` before the pulse's :attr:`Scenario.onset_s`)."""
+    _check_no_yaw(pulse)
+    ref = load_scenario(base)
+    t = np.asarray(pulse.time_s, float)
+    duration = float(t[-1])
+    if not duration > ref.dt_s:
+        raise InputError(f"{source}: the pulse ends at time_s={duration!r} s; it must run past t = 0 "
+                         f"(more than one step, {ref.dt_s} s)")
+    early = np.flatnonzero((t < 0) & ((np.asarray(pulse.ax_mps2) != 0) | (np.asarray(pulse.ay_mps2) != 0)))
+    if early.size:
+        raise InputError(f"{source}: acceleration at time_s={float(t[early[0]])!r} s, before t = 0 (the load's onset, where "
+                         "the record starts after the settling phase); shift the pulse's time axis")
+    samples = tuple(tuple(float(v) for v in np.asarray(x, float)) for x in pulse[:3])
+    return Scenario(name=name, kind="vehicle", duration_s=duration, dt_s=ref.dt_s, settle_s=ref.settle_s,
+                  description=f"vehicle pulse from {source}", pulse=None, pretension=ref.pretension,
+                  samples=samples, source=source)
 
 
 def j211_to_model(v):

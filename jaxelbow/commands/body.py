@@ -19,6 +19,7 @@ from ..errors import InputError
 ORDER = 80
 
 VEHICLE_SCENARIOS = ("braking", "lane-change", "cornering", "braking-lane-change")
+SCENARIOS = VEHICLE_SCENARIOS + ("elbow-jerk",)
 STATES = ("relaxed", "braced")
 
 
@@ -30,49 +31,287 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest="body_command", metavar="COMMAND")
     s = sub.add_parser("simulate", help="simulate the occupant in a vehicle scenario",
                        description=__doc__.replace("``", ""), formatter_class=argparse.RawDescriptionHelpFormatter)
-    s.add_argument("--scenario", default="braking",
-                   help=f"a shipped scenario: {', '.join(VEHICLE_SCENARIOS)} (default braking); "
-                   "elbow-jerk and --pulse FILE.csv are not built yet")
-    s.add_argument("--condition", default="relaxed", help="relaxed | braced (default relaxed)")
-    s.add_argument("--aware", action="store_true", help="the occupant expects the load: no reflex latency")
-    s.add_argument("--belt", default="standard", help="standard | pretensioned (default standard)")
-    s.add_argument("--occupant", default="driver", help="driver (hands on the wheel) | passenger (default driver)")
+    s.add_argument("--scenario", default=None,
+                   help=f"a shipped scenario: {', '.join(SCENARIOS)} (default braking)")
+    s.add_argument("--pulse", metavar="CSV", help="a vehicle motion file instead of --scenario: columns time_s, "
+                   "ax_mps2, ay_mps2 (SAE J211: x forward, y right; braking is negative ax_mps2), optional "
+                   "yaw_rate_radps (zeros only for now); the record runs from t = 0 to its last sample")
+    s.add_argument("--condition", default=None,
+                   help="vehicle scenarios: relaxed | braced (default relaxed); elbow-jerk: "
+                   "open_eye_tensed | closed_eye_tensed | open_eye_relaxed | closed_eye_relaxed (default open_eye_tensed)")
+    s.add_argument("--aware", action="store_true", help="the occupant expects the load: no reflex latency "
+                   "(vehicle scenarios; the elbow's conditions say it by their eyes)")
+    s.add_argument("--belt", default=None, help="standard | pretensioned (default standard; vehicle scenarios)")
+    s.add_argument("--occupant", default=None,
+                   help="driver (hands on the wheel) | passenger (default driver; vehicle scenarios)")
     add_body_subject_args(s)
     s.add_argument("--passive", action="store_true", help="no active torques after the start (holding torques stay)")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.add_argument("--out", metavar="CSV", help="write the channel time histories (mm, deg, N) to this CSV")
+    s.add_argument("--plot", metavar="PNG", help="write a figure: stick figures (sagittal, frontal) at 100 ms keyframes "
+                   "and the channels' time histories (elbow-jerk: the hand drop and the torques)")
     s.set_defaults(func=run)
+    _register_fit(sub)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
-def run(args: argparse.Namespace) -> int:
-    from ._common import body_subject_from_args, check_output_path
+#: The synthetic demonstration's generating values (choice): the relaxed unaware preset with these
+#: changes, so that a fit from the preset has something to recover.
+SYNTHETIC_TRUTH = {"kp_neck": 7.5, "latency_neck": 0.045, "kp_spine": 70.0, "latency_spine": 0.020}
 
-    check_output_path(args.out, "--out")
-    if args.scenario == "elbow-jerk":
-        raise InputError("--scenario elbow-jerk: the elbow jerk test on the whole body is not built yet")
+
+def _register_fit(sub) -> None:
+    from ._common import add_body_subject_args
+
+    f = sub.add_parser(
+        "fit", help="fit group gains and latencies to test traces by gradient through MJX",
+        description="Fit body parameters to test traces of head x, T1 x and head pitch (or the channels "
+        "given) by gradient ascent on the surrogate CORA through the MJX simulation. Without --data, the "
+        "data are SYNTHETIC: the model's own response to known parameters (printed beside the fit), "
+        "sampled at 30 frames/s with noise.")
+    f.add_argument("--data", metavar="CSV", help="test traces: columns condition,channel,unit,time_s,value "
+                   "(docs/formats.md); default: a synthetic demonstration")
+    f.add_argument("--condition", default="relaxed_unaware", help="body condition(s), comma-separated "
+                   "(relaxed_unaware, relaxed_aware, braced_unaware, braced_aware; default relaxed_unaware)")
+    f.add_argument("--free", default=None, help="parameters to fit, comma-separated "
+                   "(default kp_neck,latency_neck,kp_spine,latency_spine)")
+    f.add_argument("--channels", default="head_x,t1_x,head_pitch",
+                   help="channels to score, comma-separated (default head_x,t1_x,head_pitch)")
+    f.add_argument("--weights", default=None, help="channel weights, e.g. head_x=2,t1_x=1 (default equal)")
+    f.add_argument("--scenario", default="braking", help="vehicle scenario (default braking)")
+    f.add_argument("--occupant", default="driver", help="driver | passenger (default driver)")
+    f.add_argument("--duration-s", type=float, default=0.5, help="record length after the onset [s] (default 0.5)")
+    f.add_argument("--settle-s", type=float, default=1.0, help="settling on the seat before the onset [s] "
+                   "(default 1.0; every fit step simulates it again)")
+    add_body_subject_args(f)
+    f.add_argument("--starts", type=int, default=2, help="starting points (default 2: the preset + Latin hypercube)")
+    f.add_argument("--steps", type=int, default=30, help="most gradient steps (default 30)")
+    f.add_argument("--learning-rate", type=float, default=0.1, help="Adam step in the bounded coordinate (default 0.1)")
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--out", metavar="DIR", help="output folder (default body_fit_results): fit.json, fit.png, "
+                   "and for synthetic data the traces used (synthetic_traces.csv)")
+    f.add_argument("--no-progress", action="store_true", help="no progress bar")
+    f.add_argument("--json", action="store_true", help="print fit.json to stdout")
+    f.set_defaults(func=run_fit)
+
+
+def _names(text, valid, what):
+    names = [x.strip() for x in (text or "").split(",") if x.strip()]
+    for n in names:
+        if n not in valid:
+            raise InputError(f"unknown {what} {n!r}; valid: {', '.join(valid)}")
+    if not names:
+        raise InputError(f"no {what} given")
+    return names
+
+
+def run_fit(args) -> int:
+    import dataclasses
+    import time
+
+    from ._common import body_subject_from_args, check_output_dir, check_output_path, parse_assignments
+
+    t0 = time.perf_counter()
+    out_dir = check_output_dir(args.out or "body_fit_results", "--out", explicit=args.out is not None,
+                               inputs=() if args.data is None else (args.data,))
+    for name in ("fit.json", "fit.png") + (() if args.data else ("synthetic_traces.csv",)):
+        check_output_path(out_dir / name, "--out")
+    from ..body.controller import BODY_CONDITIONS
+    from ..body.model import BODY, BODY_CHANNELS
+
+    conditions = _names(args.condition, BODY_CONDITIONS, "condition")
+    channels = _names(args.channels, BODY_CHANNELS, "channel")
+    free = _names(args.free or ",".join(BODY.default_free), BODY.fit_params, "parameter")
+    weights = None
+    if args.weights:
+        weights = parse_assignments([w for w in args.weights.split(",") if w.strip()], "--weights")
+        for k, v in weights.items():
+            if k not in channels:
+                raise InputError(f"--weights {k}: not one of the --channels ({', '.join(channels)})")
+            if isinstance(v, str):
+                raise InputError(f"--weights {k}={v!r} is not a number")
     if args.scenario not in VEHICLE_SCENARIOS:
         raise InputError(f"--scenario {args.scenario!r}; valid: {', '.join(VEHICLE_SCENARIOS)}")
-    if args.condition not in STATES:
-        raise InputError(f"--condition {args.condition!r}; valid: {', '.join(STATES)}")
+    if not (0.1 <= args.duration_s <= 5.0):
+        raise InputError(f"--duration-s {args.duration_s!r}: must lie in [0.1, 5] s")
+    if not (0.2 <= args.settle_s <= 5.0):
+        raise InputError(f"--settle-s {args.settle_s!r}: must lie in [0.2, 5] s")
+    for opt in ("starts", "steps"):
+        if getattr(args, opt) < 1:
+            raise InputError(f"--{opt} {getattr(args, opt)!r} must be >= 1")
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed!r} must be >= 0")
+    import math
+
+    if not (math.isfinite(args.learning_rate) and args.learning_rate > 0):
+        raise InputError(f"--learning-rate {args.learning_rate!r} must be finite and > 0")
     subject = body_subject_from_args(args)
+    from ..body.data import read_body_traces, synthetic_body_traces, write_body_traces
+    from ..body.rollout import BodyProtocol
+    from ..body.scenario import load_scenario
+    from ..fit import fit
+    from ..fit.structure import free_structure
+    from ..reference import reference_from_traces
+
+    sc = dataclasses.replace(load_scenario(args.scenario), duration_s=float(args.duration_s), settle_s=float(args.settle_s))
+    protocol = BodyProtocol(scenario=sc, occupant=args.occupant)
+    truth = None
+    if args.data is None:
+        truth = {c: BODY.preset(c)._replace(**SYNTHETIC_TRUTH) for c in conditions}
+        traces = synthetic_body_traces(truth, protocol, subject, channels=channels)
+        source = "synthetic (the model's own response to known parameters, 30 frames/s, noise)"
+    else:
+        traces = read_body_traces(args.data)
+        source = str(args.data)
+    refs = {}
+    for c in conditions:
+        if c not in traces:
+            raise InputError(f"{source}: no traces for condition {c!r} (has {', '.join(traces)})")
+        have = {ch: traces[c][ch] for ch in channels if ch in traces[c]}
+        missing = [ch for ch in channels if ch not in have]
+        if missing:
+            raise InputError(f"{source}: {c} has no {missing[0]} trace (has {', '.join(traces[c])}); "
+                             "choose --channels")
+        refs[c] = reference_from_traces(c, have, protocol, weights=weights, source=source)
+    structure = free_structure(BODY, conditions, free)
+    if not args.json:
+        print(f"fitting {', '.join(free)} for {', '.join(conditions)} on {', '.join(channels)}; data: "
+              + ("SYNTHETIC " if truth else "") + source, file=sys.stderr)
+    result = fit(refs, structure, subject=subject, protocol=protocol, starts=args.starts, seed=args.seed,
+                 max_steps=args.steps, learning_rate=args.learning_rate,
+                 progress=not args.no_progress and sys.stderr.isatty())
+    payload = {
+        "model": "body", "synthetic": truth is not None, "data": source, "conditions": conditions,
+        "channels": channels, "weights": {ch.name: ch.weight for ch in refs[conditions[0]].channels},
+        "scenario": args.scenario, "occupant": args.occupant, "duration_s": args.duration_s, "settle_s": args.settle_s,
+        "subject": {"height_m": args.height_m, "body_mass_kg": args.body_mass_kg, "sex": args.sex},
+        "free": {q.name: {"value": result.values[q.name], "unit": q.unit, "bounds": list(result.bounds[q.name]),
+                          "start": q.paper,
+                          **({"truth": float(getattr(truth[q.conditions[0]], q.name.split("[")[0]))} if truth else {})}
+                 for q in structure.free_quantities},
+        "scores": {c: {"cora": {k: float(v) for k, v in result.scores[c]["cora"]._asdict().items()},
+                       "iso18571": {**{k: float(v) for k, v in result.scores[c]["iso18571"]._asdict().items()},
+                                    "grade": result.scores[c]["iso18571"].grade}} for c in conditions},
+        "steps": result.steps, "stopped": result.stopped, "starts": result.starts,
+    }
+    if result.stopped == "max_steps":
+        print(f"warning: the fit used all {result.steps} steps without meeting its convergence criterion",
+              file=sys.stderr)
+    # outputs last, the figure first and fit.json at the end: a failure leaves no result that looks complete
+    _plot_fit(out_dir / "fit.png", result, refs, subject, protocol, channels, truth is not None)
+    if truth is not None:
+        write_body_traces(out_dir / "synthetic_traces.csv", traces,
+                          comment="SYNTHETIC: made by jaxelbow's body model (not people): " + json.dumps(SYNTHETIC_TRUTH))
+    payload["run_time_s"] = time.perf_counter() - t0
+    from .._io import atomic_write
+
+    with atomic_write(out_dir / "fit.json") as fh:
+        json.dump(payload, fh, indent=2)
+        fh.write("\n")
+    if args.json:
+        json.dump(payload, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    head = f"{'parameter':<28} {'fitted':>10} {'start':>10}" + (f" {'truth':>10}" if truth else "") + "  unit"
+    print(head)
+    for name, q in payload["free"].items():
+        print(f"{name:<28} {q['value']:10.4g} {q['start']:10.4g}" + (f" {q['truth']:10.4g}" if truth else "")
+              + f"  {q['unit']}")
+    for c, sc_ in payload["scores"].items():
+        print(f"{c}: exact CORA {sc_['cora']['total']:.4f}, ISO/TS 18571 {sc_['iso18571']['overall']:.4f}"
+              + (" (against SYNTHETIC data made by this model: not comparable with scores against people)"
+                 if truth else ""))
+    print(f"{result.steps} steps ({result.stopped}), {payload['run_time_s']:.1f} s; wrote {out_dir / 'fit.json'}, "
+          f"{out_dir / 'fit.png'}")
+    return 0
+
+
+def _plot_fit(path, result, refs, subject, protocol, channels, synthetic) -> None:
+    import jax
+    import jax.numpy as jnp
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from .._io import atomic_path
+    from ..body.controller import BodyParams
+    from ..body.model import BODY
+
+    conds = list(refs)
+    P = BodyParams(*(jnp.asarray([float(getattr(result.params[c], f)) for c in conds]) for f in BodyParams._fields))
+    with jax.enable_x64(False):
+        y = {k: np.asarray(v) for k, v in BODY.simulate_channels(P, subject, protocol).items()}
+    t = np.asarray(protocol.times()) * 1e3
+    fig, axes = plt.subplots(len(conds), len(channels), figsize=(4.2 * len(channels), 3.2 * len(conds)),
+                             squeeze=False, constrained_layout=True)
+    for i, c in enumerate(conds):
+        ref = refs[c]
+        for j, ch in enumerate(channels):
+            ax = axes[i, j]
+            scale, unit = (1e3, "mm") if ch.endswith(("_x", "_y")) else (180 / np.pi, "deg") if "pitch" in ch else (1.0, "N")
+            ax.plot(ref.time * 1e3, ref.channel(ch).mean * scale, "k.", ms=3,
+                    label="test (SYNTHETIC)" if synthetic else "test")
+            ax.plot(t, y[ch][i] * scale, "C0", label="fitted model")
+            ax.set_title(f"{c}: {ch}")
+            ax.set_xlabel("time [ms]")
+            ax.set_ylabel(f"{ch} [{unit}]")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+    fig.suptitle("jaxelbow body fit" + (" on SYNTHETIC data made by the model (not people)" if synthetic else ""))
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+
+def run(args: argparse.Namespace) -> int:
+    from ._common import body_subject_from_args, check_figure_path, check_output_path
+
+    check_output_path(args.out, "--out")
+    check_figure_path(args.plot)
+    if args.pulse is not None and args.scenario is not None:
+        raise InputError(f"--pulse {args.pulse!r} and --scenario {args.scenario!r}: give one of them")
+    scenario = args.scenario or "braking"
+    if args.pulse is None and scenario not in SCENARIOS:
+        raise InputError(f"--scenario {scenario!r}; valid: {', '.join(SCENARIOS)} (or --pulse FILE.csv)")
+    subject = body_subject_from_args(args)
+    if scenario == "elbow-jerk" and args.pulse is None:
+        return _run_jerk(args, subject)
+    condition = args.condition or "relaxed"
+    if condition not in STATES:
+        raise InputError(f"--condition {condition!r}; valid: {', '.join(STATES)}")
+    belt, occupant = args.belt or "standard", args.occupant or "driver"
+    if args.pulse is not None:
+        from ..body.scenario import read_pulse_csv, scenario_from_pulse
+
+        sc = scenario_from_pulse(read_pulse_csv(args.pulse), name="pulse", source=str(args.pulse))
+    else:
+        sc = scenario
     from ..body.rollout import BodyProtocol, simulate, summarize
 
-    protocol = BodyProtocol(scenario=args.scenario, occupant=args.occupant, belt=args.belt)
-    condition = f"{args.condition}_{'aware' if args.aware else 'unaware'}"
+    protocol = BodyProtocol(scenario=sc, occupant=occupant, belt=belt)
+    condition = f"{condition}_{'aware' if args.aware else 'unaware'}"
     out = simulate(protocol=protocol, subject=subject, condition=condition, passive_only=args.passive)
     import numpy as np
 
+    label = args.pulse if args.pulse is not None else scenario
     if not np.isfinite(np.asarray(out.points)).all():
-        raise InputError(f"the simulation went non-finite ({condition}, {args.scenario}); nothing written")
+        raise InputError(f"the simulation went non-finite ({condition}, {label}); nothing written")
     res = summarize(out)
     if args.out:
         _write_csv(args.out, out)
+    if args.plot:
+        from ..body.figures import plot_body_run
+
+        plot_body_run(args.plot, out, f"{label}, {occupant}, {condition}{' (passive)' if args.passive else ''}, "
+                      f"belt {belt}", literature=scenario == "braking" and args.pulse is None)
     if args.json:
         json.dump(res, sys.stdout)
         sys.stdout.write("\n")
         return 0
-    print(f"{args.scenario}, {args.occupant}, {condition}{' (passive)' if args.passive else ''}, belt {args.belt}, "
+    print(f"{label}, {occupant}, {condition}{' (passive)' if args.passive else ''}, belt {belt}, "
           f"{args.height_m:g} m {args.body_mass_kg:g} kg {args.sex}")
     for region in ("head", "t1", "chest", "pelvis"):
         print(f"  {region:<7} forward peak {res[f'{region}_x_peak_mm']:7.1f} mm at {res[f'{region}_x_peak_time_ms']:6.0f} ms")
@@ -80,11 +319,73 @@ def run(args: argparse.Namespace) -> int:
     onset = ", ".join(f"{g} {'-' if v is None else f'{v:.0f}'}" for g, v in res["active_torque_onset_ms"].items())
     print(f"  active torque onset [ms]: {onset} (relaxed volunteers' muscles: ~100 ms after the onset of ~1 g "
           "sled braking, Ejima et al. 2007)")
-    if args.scenario == "braking":
+    if scenario == "braking" and args.pulse is None:
         print("  for context, not a validation: forward motion in medium-harsh braking in real traffic (a milder, "
               "longer load than this 1.1 g pulse) was 97 +/- 47 mm for the head and 55 +/- 26 mm for the chest "
               "(Carlsson & Davidsson 2011); this model is not fitted to it")
+    for what, path in (("channels", args.out), ("figure", args.plot)):
+        if path:
+            print(f"  {what}: {path}")
     return 0
+
+
+def _run_jerk(args, subject) -> int:
+    """The elbow jerk test on the whole body: the elbow's conditions, ``jaxelbow simulate``'s summary."""
+    import jax
+    import numpy as np
+
+    from ..elbow.presets import CONDITIONS
+
+    for opt, val in (("--aware", args.aware or None), ("--belt", args.belt), ("--occupant", args.occupant)):
+        if val is not None:
+            raise InputError(f"{opt} does not apply to --scenario elbow-jerk (the elbow's conditions say whether "
+                             "the subject sees the cut; no vehicle, no belt)")
+    condition = args.condition or CONDITIONS[0]
+    if condition not in CONDITIONS:
+        raise InputError(f"--condition {condition!r} for elbow-jerk; valid: {', '.join(CONDITIONS)}")
+    from ..body.jerk import simulate_jerk, summarize_jerk
+    from ..elbow.presets import preset
+
+    params = preset(condition)
+    if args.passive:
+        params = params._replace(kp=0.0, ki=0.0, kd=0.0)
+    with jax.enable_x64(True):  # one run in float64, as jaxelbow simulate
+        out = simulate_jerk(params, subject, "elbow-jerk")
+        out = type(out)(*(np.asarray(x) for x in out))
+    res = summarize_jerk(out)
+    if not all(np.isfinite(v) for v in res.values()):
+        raise InputError(f"the simulation went non-finite ({condition}, elbow-jerk); nothing written")
+    if args.out:
+        _write_jerk_csv(args.out, out)
+    if args.plot:
+        from .simulate import plot_trajectory  # the same figure as jaxelbow simulate --plot
+
+        plot_trajectory(args.plot, out, f"elbow jerk test on the whole body, {condition}{' (passive)' if args.passive else ''}")
+    if args.json:
+        json.dump(res, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(f"elbow-jerk on the whole body (right elbow free, every other joint locked), {condition}"
+          f"{' (passive)' if args.passive else ''}, {args.height_m:g} m {args.body_mass_kg:g} kg {args.sex}")
+    print(f"  peak drop {res['peak_mm']:.2f} mm at {res['peak_time_ms']:.0f} ms; final {res['final_mm']:.2f} mm")
+    for what, path in (("trajectory", args.out), ("figure", args.plot)):
+        if path:
+            print(f"  {what}: {path}")
+    return 0
+
+
+def _write_jerk_csv(path, out) -> None:
+    import numpy as np
+
+    from .._io import atomic_write
+
+    cols = {"time_ms": out.time * 1e3, "hand_y_mm": out.hand_y * 1e3, "angle_deg": np.degrees(out.angle),
+            "active_torque_n_m": out.active_torque, "passive_torque_n_m": out.passive_torque}
+    with atomic_write(path, newline="") as fh:
+        fh.write("# jaxelbow body simulate --scenario elbow-jerk: grip point vertical displacement (up positive), "
+                 "elbow angle from the horizontal forearm (flexion positive), torques incl. the holding torque\n")
+        fh.write(",".join(cols) + "\n")
+        np.savetxt(fh, np.column_stack(list(cols.values())), delimiter=",", fmt="%.10g")
 
 
 def _write_csv(path, out) -> None:

@@ -226,6 +226,12 @@ def fit(
         ub = jnp.asarray(best_u, jnp.float64)
         vals = values_of(ub)
         y = {k: np.asarray(v) for k, v in channels(structure.params(vals)).items()}
+    # a start whose response is not finite everywhere cannot win; give the scorer a finite placeholder
+    ok = np.all([np.isfinite(v).all(axis=tuple(range(1, v.ndim))) for v in y.values()], axis=0)
+    finite = finite & ok
+    if not finite.any():
+        raise InputError(f"no start produced a finite response ({stopped}); check the bounds and the data")
+    y = {k: np.where(ok.reshape((-1,) + (1,) * (v.ndim - 1)), v, 0.0) for k, v in y.items()}
     exact = {c: score_exact(refs, c, {k: v[:, j] for k, v in y.items()}) for j, c in enumerate(conds)}
     mean_total = np.mean([exact[c].total for c in conds], axis=0)
     mean_total = np.where(finite, mean_total, -np.inf)

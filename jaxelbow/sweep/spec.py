@@ -380,6 +380,9 @@ def parse_spec(data: dict, *, source: str = "<memory>", base_dir: str | Path = "
         model = get_model(model_name)
     except InputError as exc:
         raise InputError(f"{src}: {exc}") from None
+    if model_name != "elbow":
+        raise InputError(f"{src}: model={model_name!r}: sweeps of the whole body are not built yet (docs/body.md); "
+                         "model 'elbow' runs")
 
     design = sw.get("design", "factorial")
     if design not in DESIGNS:

@@ -1,0 +1,120 @@
+"""Accuracy checks of the whole-body simulation, with the numbers the tests only bound.
+
+1. MJX against C MuJoCo (``jaxelbow.body.crosscheck.compare``): 1 s of 1.1 g braking, controllers
+   off and on, float64 and float32: the largest site distance [m] (tests: ≤ 1e-6 / 1e-5 m in float64).
+2. Step refinement: the default driver's head peak forward excursion and its time in braking (1 s
+   record, 2 s settling) at Δt = 1, 1/2, 1/4, 1/8 ms (test: Δt/4 within 1 mm).
+3. The elbow jerk test on the whole body against ``jaxelbow simulate`` for the study's average
+   subject, four conditions, float64: peak and final hand drop [mm], peak time [ms] (test: 1 mm, 5 ms).
+
+Writes ``benchmarks/results/body_checks.json``.
+
+    python benchmarks/body_checks.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from benchmarks import _results  # noqa: E402
+
+
+def main():
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxelbow.body.anthropometry import BodySubject
+    from jaxelbow.body.crosscheck import compare
+    from jaxelbow.body.jerk import simulate_jerk, summarize_jerk
+    from jaxelbow.body.rollout import BodyProtocol, simulate, summarize
+    from jaxelbow.body.scenario import load_scenario
+    from jaxelbow.elbow.params import ElbowParams
+    from jaxelbow.elbow.presets import CONDITIONS, preset
+    from jaxelbow.elbow.rollout import simulate as elbow_simulate
+    from jaxelbow.elbow.rollout import summarize_trajectory
+
+    t_all = time.perf_counter()
+    cross = []
+    for x64 in (True, False):
+        for ctl in (False, True):
+            with jax.enable_x64(x64):
+                r = compare(controllers=ctl, duration=1.0)
+            cross.append({"float": "float64" if x64 else "float32", "controllers": ctl,
+                          "max_site_error_m": r["max_site_error_m"]})
+            print(f"MJX vs C MuJoCo, {cross[-1]['float']}, controllers {'on' if ctl else 'off'}: "
+                  f"{r['max_site_error_m']:.3g} m", flush=True)
+
+    steps = []
+    base = dataclasses.replace(load_scenario("braking"), duration_s=1.0)
+    for div in (1, 2, 4, 8):
+        sc = dataclasses.replace(base, dt_s=base.dt_s / div)
+        s = summarize(simulate(protocol=BodyProtocol(scenario=sc, output_dt=base.dt_s), save="channels"))
+        steps.append({"dt_ms": base.dt_s / div * 1e3, "head_x_peak_mm": s["head_x_peak_mm"],
+                      "head_x_peak_time_ms": s["head_x_peak_time_ms"], "t1_x_peak_mm": s["t1_x_peak_mm"]})
+        print(f"dt {steps[-1]['dt_ms']:.4g} ms: head peak {s['head_x_peak_mm']:.3f} mm at {s['head_x_peak_time_ms']:.0f} ms",
+              flush=True)
+
+    jerk = []
+    with jax.enable_x64(True):
+        sets = ElbowParams(*(jnp.asarray([float(getattr(preset(c), f)) for c in CONDITIONS], jnp.float64)
+                             for f in ElbowParams._fields))
+        body = simulate_jerk(sets, BodySubject(1.72, 76.86, 0.0))
+        body = type(body)(*(np.asarray(x) for x in body))
+        el = [np.asarray(x) for x in summarize_trajectory(elbow_simulate(sets))]
+    for i, c in enumerate(CONDITIONS):
+        s = summarize_jerk(type(body)(body.time, *(x[i] for x in body[1:])))
+        jerk.append({"condition": c, "body_peak_mm": s["peak_mm"], "elbow_peak_mm": float(el[0][i] * 1e3),
+                     "body_peak_time_ms": s["peak_time_ms"], "elbow_peak_time_ms": float(el[1][i] * 1e3),
+                     "body_final_mm": s["final_mm"], "elbow_final_mm": float(el[2][i] * 1e3)})
+        r = jerk[-1]
+        print(f"elbow-jerk {c}: peak {r['body_peak_mm']:.3f} vs {r['elbow_peak_mm']:.3f} mm, "
+              f"{r['body_peak_time_ms']:.0f} vs {r['elbow_peak_time_ms']:.0f} ms, final {r['body_final_mm']:.3f} vs "
+              f"{r['elbow_final_mm']:.3f} mm", flush=True)
+    wall = time.perf_counter() - t_all
+
+    d_step = abs(steps[2]["head_x_peak_mm"] - steps[0]["head_x_peak_mm"])
+    d_peak = max(max(abs(r["body_peak_mm"] - r["elbow_peak_mm"]), abs(r["body_final_mm"] - r["elbow_final_mm"]))
+                 for r in jerk)
+    d_time = max(abs(r["body_peak_time_ms"] - r["elbow_peak_time_ms"]) for r in jerk)
+    f64 = [r for r in cross if r["float"] == "float64"]
+    f32 = [r for r in cross if r["float"] == "float32"]
+    targets = [
+        _results.target("MJX vs C MuJoCo, float64, controllers off [m]", f64[0]["max_site_error_m"], "<= 1e-6",
+                        f64[0]["max_site_error_m"] <= 1e-6),
+        _results.target("MJX vs C MuJoCo, float64, controllers on (torques replayed) [m]", f64[1]["max_site_error_m"],
+                        "<= 1e-5", f64[1]["max_site_error_m"] <= 1e-5),
+        _results.target("MJX vs C MuJoCo, float32, largest [m]", max(r["max_site_error_m"] for r in f32), "<= 1e-4",
+                        max(r["max_site_error_m"] for r in f32) <= 1e-4),
+        _results.target("head peak, Δt vs Δt/4 [mm]", round(d_step, 4), "< 1", d_step < 1),
+        _results.target("elbow-jerk vs jaxelbow simulate, peak and final [mm]", round(d_peak, 4), "< 1", d_peak < 1),
+        _results.target("elbow-jerk vs jaxelbow simulate, peak time [ms]", round(d_time, 3), "<= 5", d_time <= 5),
+    ]
+    _results.print_targets(targets)
+    md_cross = _results.md_table(["float", "controllers", "largest site distance [m]"],
+                                 [[r["float"], "on (replayed)" if r["controllers"] else "off", f"{r['max_site_error_m']:.2g}"]
+                                  for r in cross])
+    md_step = _results.md_table(["Δt [ms]", "head peak [mm]", "at [ms]", "T1 peak [mm]"],
+                                [[f"{r['dt_ms']:.4g}", f"{r['head_x_peak_mm']:.3f}", f"{r['head_x_peak_time_ms']:.0f}",
+                                  f"{r['t1_x_peak_mm']:.3f}"] for r in steps])
+    md_jerk = _results.md_table(["condition", "peak [mm] body / elbow", "time [ms] body / elbow", "final [mm] body / elbow"],
+                                [[r["condition"], f"{r['body_peak_mm']:.2f} / {r['elbow_peak_mm']:.2f}",
+                                  f"{r['body_peak_time_ms']:.0f} / {r['elbow_peak_time_ms']:.0f}",
+                                  f"{r['body_final_mm']:.2f} / {r['elbow_final_mm']:.2f}"] for r in jerk])
+    readme = [_results.caption(f"whole-body checks, default driver, 1.1 g braking; {wall:.0f} s"), "",
+              *md_cross, "", *md_step, "", *md_jerk, "", *_results.target_lines(targets)]
+    rows = ([{"check": "crosscheck", **r} for r in cross] + [{"check": "step_refinement", **r} for r in steps]
+            + [{"check": "elbow_jerk", **r} for r in jerk])
+    _results.write("body_checks", {"rows": rows,
+                                   "targets": targets, "readme": readme, "wall_s": wall})
+
+
+if __name__ == "__main__":
+    main()

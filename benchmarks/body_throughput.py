@@ -1,0 +1,208 @@
+"""Throughput of the whole-body occupant: C MuJoCo and plain MJX physics against jaxelbow's closed loop.
+
+Unit: set-steps/s = parameter sets × integration steps per second, Δt = 1 ms, ``implicitfast``,
+float32 in MJX (C MuJoCo is float64). Batch ``--batch`` (default 1 024), the default driver.
+
+Rows, one run, same machine:
+
+(a) physics only, open-loop joint torques (the posture's gravity torques plus a per-set constant
+    N(0, 0.1 N·m) perturbation), 1 000 steps from the seated posture, no loads, on the plant's
+    ``mujoco.MjModel`` (what ``jaxelbow export`` writes) with the pelvis fixed (the seat holding it is
+    a jaxelbow penalty force, not in the file) and the passive elements' direction-independent
+    damping as ``dof_damping``: C MuJoCo ``mujoco.rollout`` with 2 threads (``control_spec`` =
+    qfrc_applied), and a plain ``jit(vmap(scan(mjx.step)))``; the final joint angles of 8 sets are
+    compared between the two;
+(b) jaxelbow's closed loop, ``jaxelbow.body.rollout.simulate(..., save="channels")`` in 1.1 g
+    braking with a 1 s record: controllers, delay lines, seat, belt, inertial field, the 2 s
+    settling phase included in the step count (3 000 steps per set), gains drawn ±20 % around the
+    relaxed preset (seed 0);
+(c) the gradient of a scalar loss (the sum of the sets' peak head excursions) with respect to every
+    body parameter by reverse-mode AD at ``--grad-batch`` sets (each output step checkpointed),
+    against the forward run of the same batch; and what one gradient would cost by central finite
+    differences over C MuJoCo rollouts of the same 3 000 steps (2 × 32 rollouts per set, at row (a)'s
+    C rate).
+
+Compile time = first call − second call. Writes ``benchmarks/results/body_throughput.json``.
+
+    python benchmarks/body_throughput.py [--batch 1024] [--grad-batch 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from benchmarks import _results  # noqa: E402
+
+STEPS = 1000
+
+
+def _timed(f, *a):
+    t = time.perf_counter()
+    r = f(*a)
+    import jax
+
+    jax.block_until_ready(r)
+    return r, time.perf_counter() - t
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--batch", type=int, default=1024)
+    ap.add_argument("--grad-batch", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+    import mujoco
+    import numpy as np
+    from mujoco import rollout
+
+    from jaxelbow._mjx import mjx as _mjx
+    from jaxelbow.body.controller import GROUPS, BodyParams, body_preset
+    from jaxelbow.body.rollout import BodyProtocol, plant_for, simulate
+    from jaxelbow.body.scenario import load_scenario
+
+    mjx = _mjx()
+    B = args.batch
+    rng = np.random.default_rng(args.seed)
+    plant = plant_for(None, "driver")
+    # (a): the exported plant with the pelvis fixed (the seat that holds it is jaxelbow's penalty
+    # forces, not part of the model file), the passive elements' direction-independent damping as
+    # dof_damping (as the rollout sets it), joint torques = the posture's gravity torques + N(0, 0.1 N m)
+    from jaxelbow.body.builder import JOINTS, build_model
+    from jaxelbow.body.passive import load_passive
+
+    model = build_model(posture="driver", free_joints=[j for j, _, _ in JOINTS])
+    pas = load_passive(order=plant.dofs)
+    model.dof_damping[:] = np.minimum(np.asarray(pas.c_ext), np.asarray(pas.c_flex))
+    d = mujoco.MjData(model)
+    d.qpos[:] = model.key_qpos[0]
+    mujoco.mj_forward(model, d)
+    tau = d.qfrc_bias[None, :] + rng.normal(0.0, 0.1, (B, model.nv))
+    rows = []
+
+    # (a) C MuJoCo rollout, 2 threads
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, d, state0, spec)
+    init = np.tile(state0, (B, 1))
+    control = np.repeat(tau[:, None, :], STEPS, axis=1)
+    datas = [mujoco.MjData(model) for _ in range(2)]
+    qspec = int(mujoco.mjtState.mjSTATE_QFRC_APPLIED)
+    best_c = min(_timed(lambda: rollout.rollout(model, datas, init, control, control_spec=qspec, nstep=STEPS,
+                                               persistent_pool=True))[1] for _ in range(3))
+    c_rate = B * STEPS / best_c
+    rows.append({"row": "(a) C MuJoCo mujoco.rollout, 2 threads, float64", "set_steps_per_s": c_rate, "run_s": best_c,
+                 "compile_s": 0.0, "batch": B, "steps": STEPS})
+    print(f"C MuJoCo rollout: {c_rate:.3g} set-steps/s ({best_c:.2f} s)", flush=True)
+
+    # (a) plain MJX
+    m = mjx.put_model(model)
+
+    def one(t):
+        dd = mjx.make_data(m).replace(qpos=jnp.asarray(model.key_qpos[0], jnp.float32))
+
+        def step(dd, _):
+            return mjx.step(m, dd.replace(qfrc_applied=t)), None
+
+        return jax.lax.scan(step, dd, None, length=STEPS)[0].qpos
+
+    plain = jax.jit(jax.vmap(one))
+    tj = jnp.asarray(tau, jnp.float32)
+    q_mjx, first = _timed(plain, tj)
+    q_c = rollout.rollout(model, datas, init[:8], control[:8], control_spec=qspec, nstep=STEPS)[0][:, -1, 1:1 + model.nq]
+    agree = float(np.abs(np.asarray(q_mjx)[:8] - q_c).max())  # float32 MJX vs float64 C: the same physics
+    run = min(_timed(plain, tj)[1] for _ in range(2))
+    mjx_rate = B * STEPS / run
+    rows.append({"row": "(a) plain jit(vmap(scan(mjx.step))), float32", "set_steps_per_s": mjx_rate, "run_s": run,
+                 "compile_s": first - run, "batch": B, "steps": STEPS, "max_final_qpos_diff_vs_c_rad": agree,
+                 "finite": bool(np.isfinite(np.asarray(q_mjx)).all())})
+    print(f"plain MJX: {mjx_rate:.3g} set-steps/s ({run:.2f} s, compile {first - run:.1f} s)", flush=True)
+
+    # (b) jaxelbow closed loop
+    sc = dataclasses.replace(load_scenario("braking"), duration_s=1.0)
+    protocol = BodyProtocol(scenario=sc)
+    base = body_preset("relaxed_unaware")
+    gains = {f"{k}_{g}" for k in ("kp", "ki") for g in GROUPS}
+
+    def batch(n):
+        return BodyParams(*(jnp.asarray(float(getattr(base, f)) * (rng.uniform(0.8, 1.2, n) if f in gains else np.ones(n)))
+                            for f in BodyParams._fields))
+
+    p = batch(B)
+    steps_b = (protocol.settle_steps // protocol.substeps + protocol.n_outputs) * protocol.substeps
+    out, first = _timed(lambda: simulate(p, protocol, save="channels").points)
+    run = _timed(lambda: simulate(p, protocol, save="channels").points)[1]
+    finite = float(np.isfinite(np.asarray(out)).all(axis=(1, 2, 3)).mean())
+    loop_rate = B * steps_b / run
+    rows.append({"row": "(b) jaxelbow closed loop (controllers, delays, seat, belt, pulse), float32",
+                 "set_steps_per_s": loop_rate, "run_s": run, "compile_s": first - run, "batch": B, "steps": steps_b,
+                 "finite_share": finite})
+    print(f"closed loop: {loop_rate:.3g} set-steps/s ({run:.2f} s, compile {first - run:.1f} s), finite {finite:.3f}", flush=True)
+
+    # (c) gradient
+    from jaxelbow.body.passive import load_passive
+    from jaxelbow.body.rollout import _compiled
+
+    G = args.grad_batch
+    pg = batch(G)
+    passive = load_passive(order=plant.dofs)
+    fwd = _compiled(plant, protocol, True)
+
+    def loss(q):
+        return jnp.sum(jnp.max(fwd(q, passive, plant.mjx_model)[0][:, :, 0, 0], axis=1))
+
+    grad = jax.jit(jax.grad(loss))
+    floss = jax.jit(loss)
+    _, f_first = _timed(floss, pg)
+    f_run = min(_timed(floss, pg)[1] for _ in range(2))
+    g, g_first = _timed(grad, pg)
+    g_run = min(_timed(grad, pg)[1] for _ in range(2))
+    g_finite = bool(all(np.isfinite(np.asarray(x)).all() for x in g))
+    n_par = len(BodyParams._fields)
+    fd_c_s = 2 * n_par * steps_b / c_rate  # per set: 2 P rollouts of the same steps
+    rows.append({"row": f"(c) reverse-mode gradient of the head-peak loss, {n_par} parameters per set",
+                 "batch": G, "steps": steps_b, "forward_s": f_run, "gradient_s": g_run, "ratio": g_run / f_run,
+                 "compile_s": g_first - g_run, "gradients_per_s": G / g_run, "finite": g_finite,
+                 "fd_over_c_gradients_per_s": 1.0 / fd_c_s})
+    print(f"gradient: {g_run:.2f} s vs forward {f_run:.2f} s at {G} sets (x{g_run / f_run:.2f}); "
+          f"{G / g_run:.3g} gradients/s vs {1 / fd_c_s:.3g}/s by central differences over C rollouts", flush=True)
+    rss_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
+
+    targets = [
+        _results.target("closed loop (b) / plain MJX (a)", round(loop_rate / mjx_rate, 3), ">= 2", loop_rate / mjx_rate >= 2),
+        _results.target("closed loop (b) / C MuJoCo (a) (aim)", round(loop_rate / c_rate, 3), ">= 1", loop_rate / c_rate >= 1),
+        _results.target("closed-loop compile [s]", round(rows[2]["compile_s"], 1), "< 30", rows[2]["compile_s"] < 30),
+        _results.target("gradient / forward time", round(g_run / f_run, 2), "<= 5", g_run / f_run <= 5),
+    ]
+    _results.print_targets(targets)
+    md = _results.md_table(
+        ["row", "batch", "steps/set", "set-steps/s", "run [s]", "compile [s]"],
+        [[r["row"], r["batch"], r["steps"], f"{r['set_steps_per_s']:.3g}", f"{r['run_s']:.2f}", f"{r['compile_s']:.1f}"]
+         for r in rows[:3]])
+    c = rows[3]
+    readme = [_results.caption(f"batch {B}, driver, Δt 1 ms; peak RSS {rss_gb:.1f} GB; the closed loop is not chunked "
+                               "yet (memory grows with the batch)"),
+              "", *md, "",
+              f"Gradient (c): {c['gradient_s']:.2f} s for {G} sets vs {c['forward_s']:.2f} s forward "
+              f"(×{c['ratio']:.2f}); {c['gradients_per_s']:.3g} gradients/s against "
+              f"{c['fd_over_c_gradients_per_s']:.3g}/s by central differences over C MuJoCo rollouts.",
+              "", *_results.target_lines(targets)]
+    _results.write("body_throughput", {"rows": rows, "targets": targets, "readme": readme, "peak_rss_gb": rss_gb,
+                                       "cpu_count": os.cpu_count()})
+
+
+if __name__ == "__main__":
+    main()

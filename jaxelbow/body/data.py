@@ -1,0 +1,143 @@
+"""Test traces of the whole-body occupant: a tidy CSV per channel, and synthetic traces the model makes.
+
+File format (``read_body_traces`` / ``write_body_traces``; docs/formats.md)::
+
+    # comment lines start with '#'
+    condition,channel,unit,time_s,value
+    relaxed_unaware,head_x,m,0.000,0.0
+    relaxed_unaware,head_pitch,rad,0.000,0.0
+    ...
+
+One trace per (condition, channel), time strictly increasing, the value in the channel's SI unit
+(``unit`` must be the one of :data:`CHANNEL_UNITS`: m for displacements, rad for angles, N for the
+belt force; mm and deg are accepted and converted). Channels are those of
+:data:`jaxelbow.body.model.BODY_CHANNELS`, in the SAE J211 vehicle frame relative to the vehicle
+and to the start of the load (docs/channels.md). A user who digitises published volunteer corridors
+(Ólafsdóttir et al. 2013, Östh et al.) writes their mean curves in this form.
+
+``synthetic_body_traces`` makes **synthetic** traces from the model itself (a known parameter set):
+sampled at video rate and with Gaussian noise, for recovery tests of ``jaxelbow body fit``. They are
+not people.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["CHANNEL_UNITS", "read_body_traces", "write_body_traces", "synthetic_body_traces", "COLUMNS"]
+
+COLUMNS = ("condition", "channel", "unit", "time_s", "value")
+
+#: SI unit of each channel, and the other units accepted with their factor to SI.
+CHANNEL_UNITS = {"head_x": "m", "t1_x": "m", "chest_x": "m", "pelvis_x": "m", "head_y": "m", "t1_y": "m",
+                 "head_pitch": "rad", "torso_pitch": "rad", "belt_force": "N"}
+_TO_SI = {"m": {"m": 1.0, "mm": 1e-3}, "rad": {"rad": 1.0, "deg": math.pi / 180.0}, "N": {"N": 1.0}}
+
+
+def read_body_traces(path) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """{condition: {channel: (time [s], value [SI])}} from a tidy CSV (module docstring). Errors name
+    the file, the line and the value."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"body test data not found: {path}")
+    with open(path, newline="", encoding="utf-8") as fh:
+        lines = [(n, t) for n, t in enumerate(fh, start=1) if t.strip() and not t.lstrip().startswith("#")]
+    if not lines:
+        raise InputError(f"{path}: empty (need the header {','.join(COLUMNS)})")
+    header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise InputError(f"{path}:{lines[0][0]}: missing column(s) {', '.join(missing)} (have {', '.join(header)})")
+    idx = {c: header.index(c) for c in COLUMNS}
+    raw: dict = {}
+    for lineno, text in lines[1:]:
+        cells = next(csv.reader([text]))
+        get = {c: (cells[i].strip() if i < len(cells) else "") for c, i in idx.items()}
+        ch = get["channel"]
+        if ch not in CHANNEL_UNITS:
+            raise InputError(f"{path}:{lineno}: unknown channel {ch!r}; valid: {', '.join(CHANNEL_UNITS)}")
+        si = CHANNEL_UNITS[ch]
+        if get["unit"] not in _TO_SI[si]:
+            raise InputError(f"{path}:{lineno}: unit {get['unit']!r} for {ch}; valid: {', '.join(_TO_SI[si])}")
+        vals = []
+        for c in ("time_s", "value"):
+            try:
+                x = float(get[c])
+            except ValueError:
+                raise InputError(f"{path}:{lineno}: {c}={get[c]!r} is not a number") from None
+            if not math.isfinite(x):
+                raise InputError(f"{path}:{lineno}: {c}={get[c]!r} is not finite")
+            vals.append(x)
+        if not get["condition"]:
+            raise InputError(f"{path}:{lineno}: empty condition")
+        rows = raw.setdefault(get["condition"], {}).setdefault(ch, [])
+        if rows and vals[0] <= rows[-1][0]:
+            raise InputError(f"{path}:{lineno}: time_s={vals[0]!r} is not after {rows[-1][0]!r} for "
+                             f"{get['condition']} {ch}; one trace per condition and channel, time increasing")
+        rows.append((vals[0], vals[1] * _TO_SI[si][get["unit"]]))
+    out = {}
+    for cond, chans in raw.items():
+        out[cond] = {}
+        for ch, rows in chans.items():
+            if len(rows) < 2:
+                raise InputError(f"{path}: {cond} {ch} has {len(rows)} sample(s); a trace needs at least 2")
+            a = np.asarray(rows, float)
+            out[cond][ch] = (a[:, 0], a[:, 1])
+    if not out:
+        raise InputError(f"{path}: no data rows")
+    return out
+
+
+def write_body_traces(path, traces, *, comment: str = "") -> None:
+    """Write ``{condition: {channel: (time, value)}}`` (SI) in the tidy format, atomically."""
+    from .._io import atomic_write
+
+    with atomic_write(path, newline="") as fh:
+        for line in comment.splitlines():
+            fh.write(f"# {line}\n")
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(COLUMNS)
+        for cond, chans in traces.items():
+            for ch, (t, y) in chans.items():
+                for ti, yi in zip(np.asarray(t, float), np.asarray(y, float)):
+                    w.writerow([cond, ch, CHANNEL_UNITS[ch], f"{ti:.6g}", f"{yi:.8g}"])
+
+
+#: Noise of the synthetic traces (choice): 1 mm on displacements (video digitisation), 0.5 deg on angles, 10 N.
+SYNTHETIC_NOISE = {"m": 1e-3, "rad": math.radians(0.5), "N": 10.0}
+
+
+def synthetic_body_traces(params_by_condition, protocol, subject=None, *, channels=("head_x", "t1_x", "head_pitch"),
+                          rate_hz: float = 30.0, seed: int = 0) -> dict:
+    """**Synthetic** traces: the model's own response to known parameters ({condition: BodyParams}),
+    sampled at ``rate_hz`` (video, 30 frames/s) from t = 0, with Gaussian noise :data:`SYNTHETIC_NOISE`."""
+    import jax.numpy as jnp
+
+    from .model import BODY
+
+    rng = np.random.default_rng(seed)
+    conds = list(params_by_condition)
+    from .controller import BodyParams
+
+    P = BodyParams(*(jnp.asarray([float(getattr(params_by_condition[c], f)) for c in conds]) for f in BodyParams._fields))
+    BODY.validate(P, protocol)
+    y = {k: np.asarray(v) for k, v in BODY.simulate_channels(P, subject, protocol).items()}
+    t_sim = np.asarray(protocol.times())
+    t = np.arange(0.0, t_sim[-1] + 1e-9, 1.0 / rate_hz)
+    out = {}
+    for i, c in enumerate(conds):
+        out[c] = {}
+        for ch in channels:
+            if ch not in CHANNEL_UNITS:
+                raise InputError(f"unknown channel {ch!r}; valid: {', '.join(CHANNEL_UNITS)}")
+            if not np.isfinite(y[ch][i]).all():
+                raise InputError(f"the synthetic truth of {c} went non-finite")
+            clean = np.interp(t, t_sim, y[ch][i])
+            out[c][ch] = (t, clean + rng.normal(0.0, SYNTHETIC_NOISE[CHANNEL_UNITS[ch]], t.size))
+    return out
