@@ -128,3 +128,38 @@ def progress(iterable: Iterable | None = None, *, total: int | None = None, desc
 
         return tqdm(iterable, total=total, desc=desc or None, unit=unit, initial=initial, file=stream, **tqdm_kwargs)
     return _LineProgress(iterable, total, desc, unit, initial, stream, enabled)
+
+
+def read_csv_table(path, required, *, empty: str, hint: str = ""):
+    """The data of a comment-friendly CSV (blank lines and lines starting with ``#`` skipped):
+    ``(header, rows)`` with ``rows`` = [(line number, cells)]. An empty file raises
+    ``InputError("{path}: {empty}")``, a header without one of ``required`` names the line, the
+    missing columns and the ones it has (then ``hint``)."""
+    import csv
+
+    from .errors import InputError
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        lines = [(n, t) for n, t in enumerate(fh, start=1) if t.strip() and not t.lstrip().startswith("#")]
+    if not lines:
+        raise InputError(f"{path}: {empty}")
+    header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise InputError(f"{path}:{lines[0][0]}: missing column(s) {', '.join(missing)} (have {', '.join(header)}){hint}")
+    return header, [(n, next(csv.reader([t]))) for n, t in lines[1:]]
+
+
+def finite_number(where: str, label: str, raw: str) -> float:
+    """``float(raw)``, or ``InputError("{where}: {label}={raw!r} is not a number | is not finite")``."""
+    import math
+
+    from .errors import InputError
+
+    try:
+        x = float(raw)
+    except ValueError:
+        raise InputError(f"{where}: {label}={raw!r} is not a number") from None
+    if not math.isfinite(x):
+        raise InputError(f"{where}: {label}={raw!r} is not finite")
+    return x

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import finite_number, read_csv_table
 from ..errors import InputError
 
 __all__ = ["CHANNEL_UNITS", "read_body_traces", "write_body_traces", "synthetic_body_traces", "COLUMNS"]
@@ -46,18 +47,10 @@ def read_body_traces(path) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]
     path = Path(path)
     if not path.is_file():
         raise InputError(f"body test data not found: {path}")
-    with open(path, newline="", encoding="utf-8") as fh:
-        lines = [(n, t) for n, t in enumerate(fh, start=1) if t.strip() and not t.lstrip().startswith("#")]
-    if not lines:
-        raise InputError(f"{path}: empty (need the header {','.join(COLUMNS)})")
-    header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
-    missing = [c for c in COLUMNS if c not in header]
-    if missing:
-        raise InputError(f"{path}:{lines[0][0]}: missing column(s) {', '.join(missing)} (have {', '.join(header)})")
+    header, rows = read_csv_table(path, COLUMNS, empty=f"empty (need the header {','.join(COLUMNS)})")
     idx = {c: header.index(c) for c in COLUMNS}
     raw: dict = {}
-    for lineno, text in lines[1:]:
-        cells = next(csv.reader([text]))
+    for lineno, cells in rows:
         get = {c: (cells[i].strip() if i < len(cells) else "") for c, i in idx.items()}
         ch = get["channel"]
         if ch not in CHANNEL_UNITS:
@@ -65,15 +58,7 @@ def read_body_traces(path) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]
         si = CHANNEL_UNITS[ch]
         if get["unit"] not in _TO_SI[si]:
             raise InputError(f"{path}:{lineno}: unit {get['unit']!r} for {ch}; valid: {', '.join(_TO_SI[si])}")
-        vals = []
-        for c in ("time_s", "value"):
-            try:
-                x = float(get[c])
-            except ValueError:
-                raise InputError(f"{path}:{lineno}: {c}={get[c]!r} is not a number") from None
-            if not math.isfinite(x):
-                raise InputError(f"{path}:{lineno}: {c}={get[c]!r} is not finite")
-            vals.append(x)
+        vals = [finite_number(f"{path}:{lineno}", c, get[c]) for c in ("time_s", "value")]
         if not get["condition"]:
             raise InputError(f"{path}:{lineno}: empty condition")
         rows = raw.setdefault(get["condition"], {}).setdefault(ch, [])

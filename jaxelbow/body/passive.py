@@ -35,8 +35,6 @@ order given to :func:`load_passive`), works on (..., 30) arrays, and is jit/vmap
 
 from __future__ import annotations
 
-import csv
-import math
 from pathlib import Path
 from typing import NamedTuple, Sequence
 
@@ -44,6 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..elbow.dynamics import damping
+from .._io import finite_number, read_csv_table
 from ..errors import InputError
 
 __all__ = ["DOF_NAMES", "JOINTS", "PassiveParams", "load_passive", "passive_moment", "end_range", "default_passive_csv",
@@ -111,23 +110,14 @@ def load_passive(path: str | Path | None = None, order: Sequence[str] | None = N
                          f"got {list(order)!r}")
     if not path.is_file():
         raise InputError(f"passive joint table not found: {path}")
-    with open(path, newline="", encoding="utf-8") as fh:
-        lines = [(n, line) for n, line in enumerate(fh, start=1) if line.strip() and not line.lstrip().startswith("#")]
-    if not lines:
-        raise InputError(f"{path}: no header and no rows")
-    header_line, header = lines[0][0], next(csv.reader([lines[0][1]]))
-    header = [h.strip() for h in header]
     required = ("dof", *COLUMNS, "source")
-    missing = [c for c in required if c not in header]
-    if missing:
-        raise InputError(f"{path}:{header_line}: missing column(s) {', '.join(missing)} (have {', '.join(header)})")
+    header, rows = read_csv_table(path, required, empty="no header and no rows")
     idx = {c: header.index(c) for c in required}
     values: dict[str, dict[str, float]] = {}
     seen_at: dict[str, int] = {}
-    for lineno, text in lines[1:]:
-        cells = next(csv.reader([text]))
+    for lineno, cells in rows:
         if len(cells) < len(header):
-            raise InputError(f"{path}:{lineno}: {len(cells)} cells, the header has {len(header)}: {text.strip()!r}")
+            raise InputError(f"{path}:{lineno}: {len(cells)} cells, the header has {len(header)}: {','.join(cells)!r}")
         dof = cells[idx["dof"]].strip()
         if dof not in DOF_NAMES:
             raise InputError(f"{path}:{lineno}: unknown DOF {dof!r}; valid: {', '.join(DOF_NAMES)}")
@@ -137,12 +127,7 @@ def load_passive(path: str | Path | None = None, order: Sequence[str] | None = N
         row: dict[str, float] = {}
         for col in COLUMNS:
             raw = cells[idx[col]].strip()
-            try:
-                x = float(raw)
-            except ValueError:
-                raise InputError(f"{path}:{lineno}: {dof} {col}={raw!r} is not a number") from None
-            if not math.isfinite(x):
-                raise InputError(f"{path}:{lineno}: {dof} {col}={raw!r} is not finite")
+            x = finite_number(f"{path}:{lineno}", f"{dof} {col}", raw)
             if col in _NONNEGATIVE and x < 0:
                 raise InputError(f"{path}:{lineno}: {dof} {col}={raw!r} must be >= 0")
             row[col] = x

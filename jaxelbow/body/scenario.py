@@ -33,7 +33,6 @@ Accelerations in files are in g (9.81 m/s², :data:`G`); inside the library ever
 
 from __future__ import annotations
 
-import csv
 import math
 import tomllib
 from dataclasses import dataclass
@@ -44,6 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._io import finite_number, read_csv_table
 from ..errors import InputError
 
 __all__ = [
@@ -437,32 +437,18 @@ def read_pulse_csv(path: str | Path) -> Pulse:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"pulse file not found: {path}")
-    with open(path, newline="", encoding="utf-8") as fh:
-        lines = [(n, line) for n, line in enumerate(fh, start=1) if line.strip() and not line.lstrip().startswith("#")]
-    if not lines:
-        raise InputError(f"{path}: empty (need a header time_s, ax_mps2, ay_mps2 and at least 2 rows)")
-    header_line = lines[0][0]
-    header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
     required = ("time_s", "ax_mps2", "ay_mps2")
-    missing = [c for c in required if c not in header]
-    if missing:
-        raise InputError(f"{path}:{header_line}: missing column(s) {', '.join(missing)} (have {', '.join(header)}); "
-                         "need time_s, ax_mps2, ay_mps2 (+ optional yaw_rate_radps)")
+    header, rows = read_csv_table(path, required, empty="empty (need a header time_s, ax_mps2, ay_mps2 and at least 2 rows)",
+                                  hint="; need time_s, ax_mps2, ay_mps2 (+ optional yaw_rate_radps)")
     cols = list(required) + (["yaw_rate_radps"] if "yaw_rate_radps" in header else [])
     idx = {c: header.index(c) for c in cols}
     out: dict[str, list[float]] = {c: [] for c in cols}
     limit = MAX_ACCEL_G * G
     prev_t, prev_line = None, None
-    for lineno, text in lines[1:]:
-        cells = next(csv.reader([text]))
+    for lineno, cells in rows:
         for c in cols:
             raw = cells[idx[c]].strip() if idx[c] < len(cells) else ""
-            try:
-                x = float(raw)
-            except ValueError:
-                raise InputError(f"{path}:{lineno}: {c}={raw!r} is not a number") from None
-            if not math.isfinite(x):
-                raise InputError(f"{path}:{lineno}: {c}={raw!r} is not finite")
+            x = finite_number(f"{path}:{lineno}", c, raw)
             if c in ("ax_mps2", "ay_mps2") and abs(x) >= limit:
                 raise InputError(f"{path}:{lineno}: {c}={raw!r} m/s^2 is out of range (|a| < {MAX_ACCEL_G:g} g "
                                  f"= {limit:g} m/s^2)")
