@@ -27,9 +27,10 @@ def register(subparsers) -> None:
     from ._common import add_body_subject_args
 
     p = subparsers.add_parser("body", help="the whole-body active occupant (15 segments, 14 joints, MuJoCo MJX)",
-                              description=__doc__.split("\n\n", 1)[0].replace("``", ""))
+                              description="The whole-body active occupant (15 segments, 14 joints, MuJoCo MJX): "
+                              "simulate a vehicle scenario or the elbow jerk test, or fit its parameters to test traces.")
     sub = p.add_subparsers(dest="body_command", metavar="COMMAND")
-    s = sub.add_parser("simulate", help="simulate the occupant in a vehicle scenario",
+    s = sub.add_parser("simulate", help="simulate the occupant in a vehicle scenario or the elbow jerk test",
                        description=__doc__.replace("``", ""), formatter_class=argparse.RawDescriptionHelpFormatter)
     s.add_argument("--scenario", default=None,
                    help=f"a shipped scenario: {', '.join(SCENARIOS)} (default braking)")
