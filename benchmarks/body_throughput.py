@@ -154,15 +154,17 @@ def main():
 
     # (c) gradient
     from jaxelbow.body.passive import load_passive
+    from jaxelbow.body.anthropometry import DEFAULT_BODY_SUBJECT, BodySubject
     from jaxelbow.body.rollout import _compiled
 
     G = args.grad_batch
     pg = batch(G)
     passive = load_passive(order=plant.dofs)
-    fwd = _compiled(plant, protocol, True)
+    fwd = _compiled(plant, protocol, True, per_subject=False)
+    subjects = BodySubject(*(jnp.asarray(float(v)) for v in DEFAULT_BODY_SUBJECT))
 
     def loss(q):
-        return jnp.sum(jnp.max(fwd(q, passive, plant.mjx_model)[0][:, :, 0, 0], axis=1))
+        return jnp.sum(jnp.max(fwd(q, subjects, passive, plant.mjx_model)[0][:, :, 0, 0], axis=1))
 
     grad = jax.jit(jax.grad(loss))
     floss = jax.jit(loss)
@@ -193,8 +195,8 @@ def main():
         [[r["row"], r["batch"], r["steps"], f"{r['set_steps_per_s']:.3g}", f"{r['run_s']:.2f}", f"{r['compile_s']:.1f}"]
          for r in rows[:3]])
     c = rows[3]
-    readme = [_results.caption(f"batch {B}, driver, Δt 1 ms; peak RSS {rss_gb:.1f} GB; the closed loop is not chunked "
-                               "yet (memory grows with the batch)"),
+    readme = [_results.caption(f"batch {B}, driver, Δt 1 ms; peak RSS {rss_gb:.1f} GB; row (b) runs simulate(), one vmap "
+                               "over the batch (chunked runs: benchmarks/body_memory.py)"),
               "", *md, "",
               f"Gradient (c): {c['gradient_s']:.2f} s for {G} sets vs {c['forward_s']:.2f} s forward "
               f"(×{c['ratio']:.2f}); {c['gradients_per_s']:.3g} gradients/s against "

@@ -163,3 +163,18 @@ def finite_number(where: str, label: str, raw: str) -> float:
     if not math.isfinite(x):
         raise InputError(f"{where}: {label}={raw!r} is not finite")
     return x
+
+
+def number_value(where: str, v) -> float:
+    """A parsed (TOML, JSON) value that must be a finite number: ``float(v)``, or
+    ``InputError("{where}={v!r} is not a number | is not finite")`` (booleans are not numbers)."""
+    import math
+
+    from .errors import InputError
+
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InputError(f"{where}={v!r} is not a number")
+    x = float(v)
+    if not math.isfinite(x):
+        raise InputError(f"{where}={v!r} is not finite")
+    return x

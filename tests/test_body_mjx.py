@@ -29,6 +29,7 @@ def test_head_peak_gradient_matches_finite_differences():
     """d(head peak forward excursion)/d(kp_neck, damping_scale, latency_neck) by forward-mode AD through
     the whole closed loop (settling, delay line, belt, mjx.step) vs central differences, float64,
     in one compiled batch (three tangents at the centre, six shifted points)."""
+    from jaxelbow.body.anthropometry import DEFAULT_BODY_SUBJECT
     from jaxelbow.body.passive import load_passive
     from jaxelbow.body.rollout import BodyProtocol, _compiled, plant_for
     from jaxelbow.body.scenario import load_scenario
@@ -38,6 +39,7 @@ def test_head_peak_gradient_matches_finite_differences():
         protocol = BodyProtocol(scenario=sc)
         plant = plant_for(None, "driver")
         passive = load_passive(order=plant.dofs)
+        subject = type(DEFAULT_BODY_SUBJECT)(*(jnp.asarray(float(v)) for v in DEFAULT_BODY_SUBJECT))
         run = _compiled(plant, protocol, False)
         # a latency between grid points: the delay line interpolates linearly, so on a multiple of Δt
         # (the preset's 30 ms) the derivative has a kink, and central differences average its two sides
@@ -49,7 +51,7 @@ def test_head_peak_gradient_matches_finite_differences():
         def head_peak(x):
             p = base._replace(**{n: x[i] for i, n in enumerate(names)})
             p = type(p)(*(jnp.asarray(v, jnp.float64) for v in p))
-            return jnp.max(run(p, passive, plant.mjx_model)[0][:, 0, 0])
+            return jnp.max(run(p, subject, passive, plant.mjx_model)[0][:, 0, 0])
 
         def primal_and_tangent(x, t):
             return jax.jvp(head_peak, (x,), (t,))

@@ -111,6 +111,10 @@ def test_fit_command_line(tmp_path, capsys):
     assert set(saved["scores"]["closed_eye_tensed"]["cora"]) >= {"total", "corridor", "phase", "size", "progression"}
     assert "overall" in saved["scores"]["closed_eye_tensed"]["iso18571"]
     assert saved["structure"]["name"] == "free" and saved["run_time_s"] > 0
+    opt = saved["optimiser"]
+    assert isinstance(opt["converged"], bool)
+    assert any("without meeting its convergence" in w for w in saved["warnings"]) == (opt["stopped"] == "max_steps")
+    assert all(q["at_bound"] in (None, "lower", "upper") for q in saved["structure"]["quantities"].values())
 
     bad = tmp_path / "one"
     bad.mkdir()
@@ -121,19 +125,26 @@ def test_fit_command_line(tmp_path, capsys):
     assert not (tmp_path / "o2" / "fit.json").exists()
 
 
-def test_shipped_data_structured_fit_beats_the_paper_and_reports_sensitivity():
-    """The main job, smaller batch: exact CORA >= the paper's Table 3 in every condition; the
-    derivative gain comes out insensitive (as the paper found) next to the proportional gain."""
+def test_shipped_data_structured_fit_improves_on_its_start_and_reports_sensitivity():
+    """The main job, smaller batch, on the shipped SYNTHETIC data: the fit raises the exact CORA above
+    that of its starting point (the paper's values) in the mean and loses nowhere by more than 0.01;
+    the derivative gain comes out insensitive (as the paper found) next to the proportional gain. (The
+    paper's own CORA was scored against its volunteers: not comparable, not tested against.)"""
     from jaxelbow.resources import default_dataset
     from jaxelbow.dataset import find_responses
     from jaxelbow.dataset import read_responses
     from jaxelbow.fit.analysis import identifiability, sensitivity
-    from jaxelbow.elbow.presets import PAPER_CORA
+    from jaxelbow.reference import score
 
     targets = references_from_responses(read_responses(find_responses(str(default_dataset()))), PROTOCOL)
     r = fit(targets, paper_structure(ELBOW), starts=16, max_steps=200, progress=False)
+    with jax.enable_x64(True):
+        start = {c: float(score(targets[c], np.asarray(je.simulate(ELBOW.preset(c), save="hand"))[None]).total[0])
+                 for c in CONDITIONS}
+    fitted = {c: r.scores[c]["cora"].total for c in CONDITIONS}
+    assert np.mean(list(fitted.values())) > np.mean(list(start.values())) + 0.01, (fitted, start)
     for c in CONDITIONS:
-        assert r.scores[c]["cora"].total >= PAPER_CORA[c], (c, r.scores[c]["cora"].total)
+        assert fitted[c] > start[c] - 0.01, (c, fitted[c], start[c])
     sens = sensitivity(r, targets)
     for c in CONDITIONS:
         assert abs(sens[c]["kd"]["peak_elasticity"]) < 0.1 * abs(sens[c]["kp"]["peak_elasticity"])
@@ -181,3 +192,28 @@ def test_fit_rejects_bad_settings():
         fit(targets, st, seed=-1, progress=False)
     with pytest.raises(je.InputError, match="learning_rate=nan"):
         fit(targets, st, learning_rate=float("nan"), progress=False)
+
+
+def test_unconverged_fits_and_values_at_a_bound_are_flagged():
+    """fit_warnings / at_bound on a real (short) fit, with its values moved to and away from the bounds."""
+    import dataclasses
+
+    from jaxelbow.fit.report import at_bound, fit_warnings, format_table, result_to_dict
+
+    targets = references_from_responses(video_responses(TRUTH), PROTOCOL)
+    r = fit(targets, free_structure(ELBOW, ["closed_eye_tensed"], free=["kp", "latency"]), starts=2, max_steps=3,
+            progress=False)
+    assert r.stopped == "max_steps"
+    (kp, lo_hi_kp), (lat, lo_hi_lat) = ((q.name, r.bounds[q.name]) for q in r.structure.free_quantities)
+    inside = dataclasses.replace(r, values={**r.values, kp: 0.5 * sum(lo_hi_kp), lat: 0.5 * sum(lo_hi_lat)})
+    assert at_bound(inside) == {}
+    assert len(fit_warnings(inside)) == 1 and "stopped (max_steps) after 3 steps" in fit_warnings(inside)[0]
+    lo, hi = lo_hi_kp
+    edge = dataclasses.replace(inside, values={**inside.values, kp: hi - 0.005 * (hi - lo), lat: lo_hi_lat[0]},
+                               stopped="converged")
+    assert at_bound(edge) == {kp: "upper", lat: "lower"}
+    w = fit_warnings(edge)
+    assert len(w) == 2 and kp in w[0] and "upper bound" in w[0] and "lower bound" in w[1]
+    d = result_to_dict(edge)
+    assert d["structure"]["quantities"][kp]["at_bound"] == "upper" and d["optimiser"]["converged"] is True
+    assert d["warnings"] == w and "(at the upper bound)" in format_table(edge)

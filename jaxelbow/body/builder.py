@@ -385,9 +385,10 @@ def _indices(key: tuple) -> dict:
     for j in range(nb - 1, 0, -1):  # children have larger ids than parents
         sub[parents[j]] += sub[j]
     return {
-        "body": np.array([bodies.index(s) for s in SEGMENTS]),
-        "site": np.array([sites.index(n) for n in SITES]),
-        "geom": np.array([geoms.index(f"{s}_geom") for s in SEGMENTS]),
+        # int32: the same index dtype whatever the caller's x64 setting (this dict is cached across calls)
+        "body": np.array([bodies.index(s) for s in SEGMENTS], np.int32),
+        "site": np.array([sites.index(n) for n in SITES], np.int32),
+        "geom": np.array([geoms.index(f"{s}_geom") for s in SEGMENTS], np.int32),
         "subtree": sub,  # sub[i, j] = 1 if body j lies in the subtree of body i
     }
 

@@ -17,10 +17,12 @@ starts at t = 0); a pre-tensioned belt's record starts earlier and is refused th
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
 import jax.numpy as jnp
+import numpy as np
 
 from ..errors import InputError
 from ..execution import DEFAULT_EXECUTION, Execution
@@ -97,22 +99,137 @@ class BodyModel:
     def simulate_channels(self, params, subject=DEFAULT_BODY_SUBJECT, protocol: BodyProtocol = BodyProtocol(), *,
                           execution: Execution = DEFAULT_EXECUTION) -> dict:
         """{channel: batch + (n_outputs,)}: jit-, vmap- and grad-compatible (no host checks here:
-        :meth:`validate` does them); any number of leading batch axes. ``execution`` is not used yet
-        (the whole batch is one vmap)."""
+        :meth:`validate` does them; a concrete subject is checked for plausibility); any number of
+        leading batch axes on the parameters and the subject (:class:`BodySubject`), broadcast
+        together. ``execution.chunk_size`` bounds the sets simulated at once (chunks run one after
+        another: memory flat in the batch size)."""
+        from ..execution import is_concrete
+        from .anthropometry import validate_body_subject
         from .passive import load_passive
         from .rollout import _compiled, plant_for
 
-        plant = plant_for(subject, protocol.occupant)
+        if not isinstance(subject, BodySubject):
+            raise InputError(f"subject must be a BodySubject, got {type(subject).__name__}")
+        if is_concrete(subject):  # rounded: a float32 1.40 m (1.39999998) is the 1.40 m a sweep file asked for
+            validate_body_subject(BodySubject(*(np.round(np.asarray(x, float), 6) for x in subject)))
+        plant = plant_for(None, protocol.occupant)
         passive = load_passive(order=plant.dofs)
         leaves = [jnp.asarray(x) for x in params]
-        shape = jnp.broadcast_shapes(*(x.shape for x in leaves))
+        s_leaves = [jnp.asarray(x, jnp.result_type(float)) for x in subject]
+        shape = jnp.broadcast_shapes(*(x.shape for x in leaves + s_leaves))
         flat = BodyParams(*(jnp.broadcast_to(x, shape).reshape(-1) for x in leaves))
-        run = _compiled(plant, protocol, True)
-        outs = run(flat, passive, plant.mjx_model)
+        per_subject = any(x.ndim for x in s_leaves)  # else one subject for the whole batch (not per lane)
+        subj = BodySubject(*((jnp.broadcast_to(x, shape).reshape(-1) if per_subject else x) for x in s_leaves))
+        run = _compiled(plant, protocol, True, per_subject=per_subject)
+        n, chunk = flat[0].shape[0], execution.chunk_size
+        if n <= chunk:
+            outs = run(flat, subj, passive, plant.mjx_model)
+        else:
+            outs = _chunked(plant, protocol, chunk, per_subject)(flat, subj, passive, plant.mjx_model)
         return {k: v.reshape(shape + v.shape[1:]) for k, v in _channels(outs).items()}
+
+    # --- what sweeps need besides the core interface (jaxelbow.model)
+    subject_label: str = "reference"  #: the default subject's label in sweep files and tables
+    #: per-set summary columns of a sweep table (jaxelbow.model.summary_columns): forward excursions
+    #: (largest forward displacement), forward head and torso flexion, the belt's peak tension
+    summaries: tuple = (("head_x", "head_x", "max", 1e3, "mm"), ("t1_x", "t1_x", "max", 1e3, "mm"),
+                        ("chest_x", "chest_x", "max", 1e3, "mm"), ("pelvis_x", "pelvis_x", "max", 1e3, "mm"),
+                        ("head_y", "head_y", "absmax", 1e3, "mm"), ("head_pitch", "head_pitch", "max", 180 / math.pi, "deg"),
+                        ("torso_pitch", "torso_pitch", "max", 180 / math.pi, "deg"),
+                        ("belt_force", "belt_force", "max", 1.0, "n"))
+    sweep_scoring: bool = False  #: sweeps summarise the channels; scoring against a reference is not built yet
+    #: simulate_channels runs a rollout jitted per protocol and batch shape (jaxelbow.body.rollout):
+    #: callers need not wrap it in jit (sweeps call it as it is, sharing the compilation)
+    compiles_itself: bool = True
+
+    def validate_subject(self, subject) -> None:
+        from .anthropometry import validate_body_subject
+
+        validate_body_subject(subject)
+
+    def protocol_from_table(self, src: str, t, base_dir=None) -> BodyProtocol:
+        """The ``[protocol]`` table of a body sweep file: ``scenario`` (a shipped name or a TOML path) or
+        ``pulse`` (a vehicle-motion CSV, docs/formats.md), ``occupant``, ``output_dt``, ``max_latency``,
+        ``settle_frequency`` (:class:`BodyProtocol`), and the scenario's ``duration_s``, ``settle_s``,
+        ``dt_s`` as overrides. Paths are relative to the sweep file."""
+        import dataclasses
+        from pathlib import Path
+
+        from .._io import number_value
+        from .scenario import load_scenario, read_pulse_csv, scenario_from_pulse
+
+        where = f"{src}: [protocol]"
+        t = {} if t is None else t
+        if not isinstance(t, dict):
+            raise InputError(f"{where} must be a table")
+        keys = {"scenario", "pulse", "occupant", "belt", "output_dt", "max_latency", "settle_frequency", "duration_s",
+                "settle_s", "dt_s"}
+        bad = sorted(set(t) - keys)
+        if bad:
+            raise InputError(f"{where}: unknown key {bad[0]!r}; valid: {', '.join(sorted(keys))}")
+        if "scenario" in t and "pulse" in t:
+            raise InputError(f"{where}: give 'scenario' or 'pulse', not both")
+        base = Path(base_dir or ".")
+
+        def path(v, key):
+            if not isinstance(v, str):
+                raise InputError(f"{where}: {key}={v!r} must be a name or a file path")
+            p = Path(v)
+            return p if p.is_absolute() else base / p
+
+        if "pulse" in t:
+            sc = scenario_from_pulse(read_pulse_csv(path(t["pulse"], "pulse")), name=Path(t["pulse"]).stem,
+                                     source=str(path(t["pulse"], "pulse")))
+        else:
+            name = t.get("scenario", "braking")
+            if not isinstance(name, str):
+                raise InputError(f"{where}: scenario={name!r} must be a name or a file path")
+            sc = load_scenario(name if ("/" not in name and not name.endswith(".toml")) else path(name, "scenario"))
+        if sc.elbow_jerk is not None:
+            raise InputError(f"{where}: scenario {sc.name!r} is the elbow jerk test; body sweeps take vehicle scenarios")
+        over = {k: number_value(f"{where} {k}", t[k]) for k in ("duration_s", "settle_s", "dt_s") if k in t}
+        for k, v in over.items():
+            if v <= 0:
+                raise InputError(f"{where}: {k}={v!r} must be > 0")
+        if over:
+            sc = dataclasses.replace(sc, **over)
+        kw = {k: number_value(f"{where} {k}", t[k]) for k in ("output_dt", "max_latency", "settle_frequency") if k in t}
+        for k in ("occupant", "belt"):
+            if k in t:
+                if not isinstance(t[k], str):
+                    raise InputError(f"{where}: {k}={t[k]!r} must be a name")
+                kw[k] = t[k]
+        try:
+            return BodyProtocol(scenario=sc, **kw)
+        except InputError as exc:
+            raise InputError(f"{where}: {exc}") from None
 
     def output_times(self, protocol: BodyProtocol):
         return jnp.asarray(protocol.times())
+
+
+_CHUNKED: dict = {}
+
+
+def _chunked(plant, protocol, chunk: int, per_subject: bool):
+    """The rollout over a batch larger than ``chunk``: chunks one after another, jitted once per
+    occupant, protocol and chunk size (an eager call would otherwise trace the whole loop again)."""
+    import jax
+
+    from ..execution import map_chunks
+    from .rollout import _compiled
+
+    key = (plant.occupant, plant.qpos0.tobytes(), protocol, chunk, per_subject)
+    if key not in _CHUNKED:
+        run = _compiled(plant, protocol, True, per_subject=per_subject)
+
+        def chunked(flat, subj, passive, m):
+            if per_subject:
+                return map_chunks(lambda a: run(a[0], a[1], passive, m), (flat, subj), chunk_size=chunk)
+            return map_chunks(lambda a: run(a, subj, passive, m), flat, chunk_size=chunk)
+
+        _CHUNKED[key] = jax.jit(chunked)
+    return _CHUNKED[key]
 
 
 BODY = BodyModel()

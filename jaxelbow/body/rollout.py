@@ -16,9 +16,11 @@ from the gravity torques of the posture). At t = 0 the active torque reached bec
 feed-forward holding torque τ_0, the settled posture becomes the reference, the integrators and
 the delay line restart from zero error: the posture is static at t = 0 and the load starts.
 
-**Batching.** ``params`` leaves may carry one leading batch axis (``jax.vmap`` over sets); each
-subject builds and compiles its own model for now (batching subjects through
-:func:`jaxelbow.body.builder.subject_fields`, which the builder provides, is not wired in yet).
+**Batching.** ``params`` and ``subject`` leaves may carry one leading batch axis (``jax.vmap`` over
+sets). Subjects are not compiled one by one: every occupant of a kind (driver, passenger) runs the
+reference subject's compiled model with the fields that anthropometry changes replaced by
+:func:`jaxelbow.body.builder.subject_fields` (traced, so a batch may mix subjects and the subject
+may even be differentiated).
 """
 
 from __future__ import annotations
@@ -344,12 +346,15 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
         # at the record's start: the active torque reached holds the posture from now on; the settled
         # posture is the reference; integrators and the delay line restart from zero error
         tau_hold = c.tau0 - kp_s * (q - c.q_ref) + ki_s * c.integ
-        c = _Carry(d, jnp.where(reset, 0.0, c.integ), jax.tree.map(lambda x: jnp.where(reset, 0.0, x), c.line),
+        c = _Carry(d, jnp.where(reset, 0.0, c.integ), c.line,
                    jnp.where(reset, q, c.q_ref), jnp.where(reset, d.xmat[head_b], c.R_head),
                    jnp.where(reset, d.xmat[thorax_b], c.R_thorax), jnp.where(reset, tau_hold, c.tau0), c.p0)
         q, qd, e, edot = sense(d, c)
         k = n - n_settle  # the record's step index (negative while settling)
-        line, taps = delay_push(c.line, lag, jnp.maximum(k, 0), (e, edot))
+        # while settling the line takes zeros, so it holds the zero history when the record starts
+        # (no whole-buffer select per step: that doubled the step's cost at large batches)
+        line, taps = delay_push(c.line, lag, jnp.maximum(k, 0),
+                                (jnp.where(settling, 0.0, e), jnp.where(settling, 0.0, edot)))
         e_d, edot_d = delay_read(taps, lag, "now")
         tau_pid = pid_torque(e_d, c.integ, edot_d, kp, ki, kd, c.tau0)
         # settling holds the joint angles only (the in-space terms couple the DOFs; not needed to sit)
@@ -368,7 +373,6 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
             out = out + (jnp.concatenate([d.xpos[1:], d.site_xpos[plant.stick_site_ids]]),)
         out = out + (belt,)
         integ = c.integ + dt * jnp.where(settling, e_joint, e_d)
-        line = jax.tree.map(lambda new, old: jnp.where(settling, old, new), line, c.line)
         return c._replace(d=d, integ=integ, line=line, p0=p0), out
 
     @jax.checkpoint  # reverse-mode AD stores one carry per output sample and recomputes the steps
@@ -443,10 +447,13 @@ def simulate(params=None, protocol: BodyProtocol = BodyProtocol(), *, subject=No
              passive_only: bool = False, save: str = "trajectory"):
     """Simulate the occupant under ``protocol`` for one parameter set or a batch (leading axis).
 
-    ``params``: :class:`BodyParams` (default: the preset of ``condition``). ``passive_only``: no
-    active torques after t = 0 (the holding torque stays: the occupant is not dropped). ``save``:
+    ``params``: :class:`BodyParams` (default: the preset of ``condition``). ``subject``: a
+    :class:`~jaxelbow.body.anthropometry.BodySubject` (default the reference occupant), its leaves
+    scalars or one batch axis that broadcasts with the parameters'. ``passive_only``: no active
+    torques after t = 0 (the holding torque stays: the occupant is not dropped). ``save``:
     :data:`SAVE`. Returns :class:`BodyOutputs`.
     """
+    from .anthropometry import DEFAULT_BODY_SUBJECT, BodySubject, validate_body_subject
     from .controller import body_preset
     from .passive import load_passive
 
@@ -457,18 +464,29 @@ def simulate(params=None, protocol: BodyProtocol = BodyProtocol(), *, subject=No
     params = body_preset(condition) if params is None else params
     if not isinstance(params, BodyParams):
         raise InputError(f"params must be a BodyParams, got {type(params).__name__}")
-    plant = plant_for(subject, protocol.occupant)
+    subject = DEFAULT_BODY_SUBJECT if subject is None else subject
+    if not isinstance(subject, BodySubject):
+        raise InputError(f"subject must be a BodySubject, got {type(subject).__name__}")
+    validate_body_subject(subject)
+    plant = plant_for(None, protocol.occupant)
     passive = load_passive(order=plant.dofs)
     if passive_only:
         params = params._replace(**{f"{k}_{g}": 0.0 for k in ("kp", "ki", "kd") for g in GROUPS})
     _validate(params, protocol)
     leaves = [jnp.asarray(x, float) for x in params]
-    shape = jnp.broadcast_shapes(*(x.shape for x in leaves))
+    s_leaves = [jnp.asarray(x, float) for x in subject]
+    try:
+        shape = jnp.broadcast_shapes(*(x.shape for x in leaves + s_leaves))
+    except ValueError:
+        raise InputError(f"body params {jnp.broadcast_shapes(*(x.shape for x in leaves))} and subject "
+                         f"{jnp.broadcast_shapes(*(x.shape for x in s_leaves))} batch shapes do not broadcast") from None
     if len(shape) > 1:
-        raise InputError(f"body params take at most one batch axis, got shape {shape}")
+        raise InputError(f"body params and subjects take at most one batch axis, got shape {shape}")
     p = BodyParams(*(jnp.broadcast_to(x, shape) for x in leaves))
-    run = _compiled(plant, protocol, bool(shape), save == "trajectory")
-    pts, head, torso, qs, tau, belt, stick = run(p, passive, plant.mjx_model)
+    per_subject = any(x.ndim for x in s_leaves)  # else one subject for the whole batch (not per lane)
+    s = BodySubject(*((jnp.broadcast_to(x, shape) if per_subject else x) for x in s_leaves))
+    run = _compiled(plant, protocol, bool(shape), save == "trajectory", per_subject=per_subject)
+    pts, head, torso, qs, tau, belt, stick = run(p, s, passive, plant.mjx_model)
     return BodyOutputs(protocol.times(), pts, head, torso, qs, tau, belt, stick)
 
 
@@ -491,13 +509,21 @@ def _validate(params: BodyParams, protocol: BodyProtocol) -> None:
                              f"(max_latency={protocol.max_latency!r} s)")
 
 
-def _compiled(plant, protocol, batched, stick=False):
-    key = (id(plant), protocol, batched, stick)
+def _compiled(plant, protocol, batched, stick=False, per_subject=True):
+    """``run(params, subject, passive, mjx_model)``, jitted (vmapped over params, and over the subject
+    too when ``per_subject``, when ``batched``): one compilation per occupant kind, protocol and output
+    choice, for every subject (``mjx_model`` is the reference subject's;
+    :func:`jaxelbow.body.builder.subject_fields` puts ``subject``'s anthropometry into it inside the
+    trace)."""
+    key = (plant.occupant, plant.dofs, plant.qpos0.tobytes(), protocol, batched, stick, per_subject)
     if key not in _RUNS:
-        def one(p, pas, m):
+        from .builder import subject_fields
+
+        def one(p, subj, pas, m):
+            m = m.replace(**subject_fields(plant.model, subj))
             return _run_one(p, plant, protocol, pas, m, stick)
 
-        _RUNS[key] = jax.jit(jax.vmap(one, in_axes=(0, None, None)) if batched else one)
+        _RUNS[key] = jax.jit(jax.vmap(one, in_axes=(0, 0 if per_subject else None, None, None)) if batched else one)
     return _RUNS[key]
 
 

@@ -195,9 +195,12 @@ def run_fit(args) -> int:
                                     "grade": result.scores[c]["iso18571"].grade}} for c in conditions},
         "steps": result.steps, "stopped": result.stopped, "starts": result.starts,
     }
-    if result.stopped == "max_steps":
-        print(f"warning: the fit used all {result.steps} steps without meeting its convergence criterion",
-              file=sys.stderr)
+    from ..fit.report import at_bound, fit_warnings
+
+    payload["warnings"] = fit_warnings(result)
+    payload["at_bound"] = at_bound(result)
+    for w in payload["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
     # outputs last, the figure first and fit.json at the end: a failure leaves no result that looks complete
     _plot_fit(out_dir / "fit.png", result, refs, subject, protocol, channels, truth is not None)
     if truth is not None:
@@ -216,8 +219,9 @@ def run_fit(args) -> int:
     head = f"{'parameter':<28} {'fitted':>10} {'start':>10}" + (f" {'truth':>10}" if truth else "") + "  unit"
     print(head)
     for name, q in payload["free"].items():
+        edge = payload["at_bound"].get(name)
         print(f"{name:<28} {q['value']:10.4g} {q['start']:10.4g}" + (f" {q['truth']:10.4g}" if truth else "")
-              + f"  {q['unit']}")
+              + f"  {q['unit']}" + (f"  (at the {edge} bound)" if edge else ""))
     for c, sc_ in payload["scores"].items():
         print(f"{c}: exact CORA {sc_['cora']['total']:.4f}, ISO/TS 18571 {sc_['iso18571']['overall']:.4f}"
               + (" (against SYNTHETIC data made by this model: not comparable with scores against people)"

@@ -105,6 +105,10 @@ def run(args: argparse.Namespace) -> int:
 
         sens = sensitivity(result, targets, subject=subject, protocol=protocol)
         ident = identifiability(result, targets, subject=subject, protocol=protocol)
+    from ..fit.report import fit_warnings
+
+    for w in fit_warnings(result):
+        print(f"warning: {w}", file=sys.stderr)
     data = {"source": str(src), "synthetic": synthetic, "subjects": responses.subjects(),
             "conditions": list(targets), "n_traces": len(responses)}
     payload = result_to_dict(result, data=data, sensitivity=sens, identifiability=ident)

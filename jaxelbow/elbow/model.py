@@ -59,6 +59,38 @@ class ElbowModel:
 
         return {"hand_y": simulate(params, subject, protocol, save="hand", execution=execution)}
 
+    # --- what sweeps need besides the core interface (jaxelbow.model)
+    subject_label: str = "average"  #: the default subject's label in sweep files and tables
+    #: per-set summary columns of a sweep table: (column stem, channel, extreme, scale, unit), see
+    #: jaxelbow.model.summary_columns; the elbow's peak is the lowest hand position (largest drop)
+    summaries: tuple = (("", "hand_y", "min", 1e3, "mm"),)
+
+    def validate_subject(self, subject) -> None:
+        from .anthropometry import validate_subject
+
+        validate_subject(subject)
+
+    def subjects_table(self, path=None) -> dict:
+        """{id: Subject} of a subjects file (default data/subjects.csv)."""
+        from .anthropometry import load_subjects
+
+        return load_subjects(path)
+
+    def protocol_from_table(self, src: str, t, base_dir=None) -> Protocol:
+        """The ``[protocol]`` table of a sweep file: any :class:`Protocol` field (SI)."""
+        from .._io import number_value
+        from ..errors import InputError
+
+        if t is None:
+            return Protocol()
+        if not isinstance(t, dict):
+            raise InputError(f"{src}: [protocol] must be a table")
+        bad = sorted(set(t) - set(Protocol.__dataclass_fields__))
+        if bad:
+            raise InputError(f"{src}: [protocol]: unknown key {bad[0]!r}; valid: {', '.join(sorted(Protocol.__dataclass_fields__))}")
+        vals = {k: (v if k == "jerk_mode" else number_value(f"{src}: protocol {k}", v)) for k, v in t.items()}
+        return Protocol(**vals)
+
     def output_times(self, protocol: Protocol):
         from .rollout import output_times
 

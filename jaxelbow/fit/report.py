@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from typing import Mapping
 
 import numpy as np
@@ -12,7 +13,50 @@ from ..metrics import CoraRating
 from ..elbow.presets import CONDITIONS, PAPER_CORA
 from .optimize import FitResult
 
-__all__ = ["result_to_dict", "write_json", "format_table"]
+__all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warnings", "BOUND_FRACTION"]
+
+#: a fitted quantity this close to a bound (share of its bound range) is flagged
+BOUND_FRACTION = 0.01
+
+
+def at_bound(result: FitResult, frac: float = BOUND_FRACTION) -> dict:
+    """{free quantity: "lower" | "upper"} for each fitted value within ``frac`` of its bound range
+    from a bound (in log space for a positive range, as the fit searches it): the optimum may lie
+    beyond it, and the value says little by itself."""
+    out = {}
+    st = result.structure
+    for q in (q for q in st.quantities if q.name in st.free):
+        b = getattr(result, "bounds", {}).get(q.name, getattr(q, "bounds", None))
+        if b is None:
+            continue
+        lo, hi = b
+        v = result.values[q.name]
+        if lo > 0 and v > 0:  # the fit searches a positive range in log space (fit.optimize.to_bounded)
+            lo, hi, v = math.log(lo), math.log(hi), math.log(v)
+        span = hi - lo
+        if v - lo <= frac * span:
+            out[q.name] = "lower"
+        elif hi - v <= frac * span:
+            out[q.name] = "upper"
+    return out
+
+
+def fit_warnings(result: FitResult) -> list[str]:
+    """What a user must know before reading the numbers: a fit that stopped without converging, and
+    fitted values at a bound (:func:`at_bound`). One line each (printed on stderr, kept in fit.json)."""
+    out = []
+    if result.stopped.startswith("non-finite"):
+        out.append(f"the fit stopped: {result.stopped}; the best finite iterate is reported (check the bounds "
+                   "and the data)")
+    elif result.stopped != "converged":
+        out.append(f"the fit stopped ({result.stopped}) after {result.steps} steps without meeting its convergence "
+                   "criterion: more --steps, or read its values as unconverged")
+    for name, side in at_bound(result).items():
+        lo, hi = result.bounds.get(name, next(q for q in result.structure.quantities if q.name == name).bounds)
+        b = lo if side == "lower" else hi
+        out.append(f"{name} = {result.values[name]:.4g} lies within {BOUND_FRACTION:.0%} of its bound range from the "
+                   f"{side} bound {b:.4g}" + (" (log scale)" if lo > 0 else ""))
+    return out
 
 
 def _cora_dict(r: CoraRating) -> dict:
@@ -22,9 +66,11 @@ def _cora_dict(r: CoraRating) -> dict:
 def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivity=None, identifiability=None) -> dict:
     st = result.structure
     FIT_PARAMS, PARAM_UNITS = st.model.fit_params, st.model.param_units
+    edge = at_bound(result)
     quantities = {
         q.name: {"value": result.values[q.name], "paper": q.paper, "unit": q.unit, "free": q.name in st.free,
-                 "bounds": list(result.bounds.get(q.name, q.bounds)), "description": q.description}
+                 "bounds": list(result.bounds.get(q.name, q.bounds)), "at_bound": edge.get(q.name),
+                 "description": q.description}
         for q in st.quantities
     }
     structure = {"name": st.name, "quantities": quantities}
@@ -46,9 +92,11 @@ def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivit
         },
         "objective": result.objective,
         "optimiser": {"starts": result.starts, "steps": result.steps, "best_start": result.best_start,
-                      "stopped": result.stopped, "simulations": result.simulations,
+                      "stopped": result.stopped, "converged": result.stopped == "converged",
+                      "simulations": result.simulations,
                       "best_surrogate_history": result.history},
         "run_time_s": result.run_time_s,
+        "warnings": fit_warnings(result),
     }
     if data is not None:
         out["data"] = dict(data)
@@ -87,8 +135,11 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None) -
     FIT_PARAMS, PARAM_UNITS = result.structure.model.fit_params, result.structure.model.param_units
     st = result.structure
     rows = [["quantity", "fitted", "paper", "unit"]]
+    edge = at_bound(result)
     for q in st.quantities:
         mark = "" if q.name in st.free else "  (fixed)"
+        if q.name in edge:
+            mark = f"  (at the {edge[q.name]} bound)"
         rows.append([q.name, f"{result.values[q.name]:.4g}", f"{q.paper:.4g}", f"{q.unit}{mark}"])
     lines = _columns(rows, "lrrl")
     lines.append("")

@@ -24,6 +24,15 @@ independent samples A = (X_A, Z_A) and B = (X_B, Z_B); AB = (X_B, Z_A). With f t
 
 1 − S_a − S_c is the interaction share (clipped estimates may be slightly negative at small N).
 Predicted corridors: mean ± 1 and ± 2 SD over the f(A) population, per time sample.
+
+**The whole body** (``model="body"``, :class:`BodyDesign`), the same pipeline: anthropometry X =
+(stature, body mass, sex), stature and body mass Normal and independent, truncated to the body's
+plausible ranges (1.40–2.10 m, 35–150 kg), by default Table 1's stature and weight (sample SDs of
+``data/subjects.csv``: the study's five men), sex female with probability ``female_share`` (default
+0: the study's subjects were men); control Z per joint group, independent: kp and ki × exp(N(0, cv))
+each, latency + N(0, latency_sd) clipped to [0, max_latency], and the passive damping scale ×
+exp(N(0, cv)). Outputs: peak forward head and T1 excursion [mm] and peak forward head flexion [deg];
+predicted corridors of head_x, t1_x and head_pitch.
 """
 
 from __future__ import annotations
@@ -35,7 +44,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["PopulationOptions", "table1_distribution", "sample_subjects", "sample_controls", "first_order_shares",
-           "run_population"]
+           "run_population", "plot_body_population", "write_body_corridors", "DESIGNS", "ElbowDesign", "BodyDesign"]
 
 _VARIED = ("kp", "ki", "c_ext")
 
@@ -46,8 +55,10 @@ class PopulationOptions:
     seed: int = 0
     height_m: tuple[float, float] | None = None  #: (mean, SD) [m]; None = Table 1
     forearm_hand_kg: tuple[float, float] | None = None  #: (mean, SD) [kg]; None = Table 1
-    #: (mean, SD) of body mass [kg]: if given, m_fh = 0.0223 · body mass (docs/model.md §3) instead
+    #: (mean, SD) of body mass [kg]: the elbow takes m_fh = 0.0223 · body mass (docs/model.md §3) from
+    #: it instead of sampling m_fh; the body samples it directly (default Table 1's weights)
     body_mass_kg: tuple[float, float] | None = None
+    female_share: float = 0.0  #: the body's probability of a female subject
     cv: float = 0.2  #: log-SD of the kp, ki, c_ext factors
     latency_sd: float = 0.01  #: SD of the latency offset [s]
 
@@ -58,6 +69,8 @@ class PopulationOptions:
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise InputError(f"{name}={v!r} must be finite and >= 0")
+        if not (np.isfinite(self.female_share) and 0 <= self.female_share <= 1):
+            raise InputError(f"female_share={self.female_share!r} must lie in [0, 1]")
         if self.body_mass_kg is not None and self.forearm_hand_kg is not None:
             raise InputError("give the forearm+hand mass distribution or the body mass distribution, not both")
         for name in ("height_m", "forearm_hand_kg", "body_mass_kg"):
@@ -67,14 +80,21 @@ class PopulationOptions:
 
 
 def table1_distribution(path=None) -> dict:
-    """Mean and sample SD (n − 1) of stature [m] and m_fh [kg] over the subjects file."""
+    """Mean and sample SD (n − 1) of stature [m], m_fh [kg] and body weight [kg] over the subjects file."""
+    from .._io import finite_number, read_csv_table
     from ..elbow.anthropometry import load_subjects
+    from ..resources import subjects_csv
 
     subs = load_subjects(path)
     h = np.array([s.height_m for s in subs.values()])
     m = np.array([s.forearm_hand_kg for s in subs.values()])
+    path = path or subjects_csv()
+    header, rows = read_csv_table(path, ("weight_kg",), empty="no subjects")
+    col = header.index("weight_kg")
+    w = np.array([finite_number(f"{path}:{n}", "weight_kg", cells[col]) for n, cells in rows])
     return {"height_m": (float(h.mean()), float(h.std(ddof=1))),
-            "forearm_hand_kg": (float(m.mean()), float(m.std(ddof=1)))}
+            "forearm_hand_kg": (float(m.mean()), float(m.std(ddof=1))),
+            "body_mass_kg": (float(w.mean()), float(w.std(ddof=1)))}
 
 
 def _truncnorm(rng, mean, sd, lo, hi, n):
@@ -123,57 +143,159 @@ def first_order_shares(fA, fB, fAB) -> tuple[float, float]:
     return s_x, s_z
 
 
+class ElbowDesign:
+    """The elbow's population (module docstring): what is sampled, how it becomes parameters, what is
+    summarised."""
+
+    model_name = "elbow"
+    #: (name, channel, how) of each scalar output whose variance is shared out; how: min | max | final
+    outputs = (("peak_mm", "hand_y", "min", 1e3), ("final_mm", "hand_y", "final", 1e3))
+    corridor_channels = ("hand_y",)
+    block = None  #: sets per simulate call (None: all 3 N at once)
+
+    def distribution(self, opts: PopulationOptions) -> dict:
+        dist = table1_distribution()
+        height = opts.height_m or dist["height_m"]
+        if opts.body_mass_kg is not None:  # m_fh = 0.0223 · body mass: a normal body mass gives a normal m_fh
+            from ..elbow.anthropometry import FOREARM_HAND_PER_BODY_MASS as fh
+
+            mass = (fh * opts.body_mass_kg[0], fh * opts.body_mass_kg[1])
+        else:
+            mass = opts.forearm_hand_kg or dist["forearm_hand_kg"]
+        return {"height_m": height, "forearm_hand_kg": mass, "body_mass_kg": opts.body_mass_kg}
+
+    def subjects(self, n, rng, dist) -> np.ndarray:
+        return sample_subjects(n, rng, dist["height_m"], dist["forearm_hand_kg"])
+
+    def controls(self, n, rng, opts) -> np.ndarray:
+        return sample_controls(n, rng, opts.cv, opts.latency_sd)
+
+    def params(self, condition, Z, protocol):
+        return _params(condition, Z)
+
+
+class BodyDesign:
+    """The whole body's population (module docstring)."""
+
+    model_name = "body"
+    outputs = (("head_x_peak_mm", "head_x", "max", 1e3), ("t1_x_peak_mm", "t1_x", "max", 1e3),
+               ("head_pitch_peak_deg", "head_pitch", "max", 180 / np.pi))
+    corridor_channels = ("head_x", "t1_x", "head_pitch")
+    block = 128
+
+    def distribution(self, opts: PopulationOptions) -> dict:
+        if opts.forearm_hand_kg is not None:
+            raise InputError("the body population samples body mass (body_mass_kg), not the forearm+hand mass")
+        dist = table1_distribution()
+        return {"height_m": opts.height_m or dist["height_m"], "body_mass_kg": opts.body_mass_kg or dist["body_mass_kg"],
+                "female_share": opts.female_share}
+
+    def subjects(self, n, rng, dist) -> np.ndarray:
+        from ..body.anthropometry import _HEIGHT_RANGE_M, _MASS_RANGE_KG
+
+        return np.column_stack([_truncnorm(rng, *dist["height_m"], *_HEIGHT_RANGE_M, n),
+                                _truncnorm(rng, *dist["body_mass_kg"], *_MASS_RANGE_KG, n),
+                                (rng.random(n) < dist["female_share"]).astype(float)])
+
+    def controls(self, n, rng, opts) -> np.ndarray:
+        """(n, 3 G + 1): log-factors of kp and ki per group, the damping scale's, latency offsets per group."""
+        from ..body.controller import GROUPS
+
+        g = len(GROUPS)
+        return np.column_stack([rng.normal(0.0, opts.cv, (n, 2 * g + 1)), rng.normal(0.0, opts.latency_sd, (n, g))])
+
+    def params(self, condition, Z, protocol):
+        from ..body.controller import GROUPS
+        from ..body.model import BODY
+
+        p = BODY.preset(condition)
+        g = len(GROUPS)
+        leaves = {f: np.full(len(Z), float(getattr(p, f))) for f in BODY.param_names}
+        for j, grp in enumerate(GROUPS):
+            leaves[f"kp_{grp}"] = leaves[f"kp_{grp}"] * np.exp(Z[:, j])
+            leaves[f"ki_{grp}"] = leaves[f"ki_{grp}"] * np.exp(Z[:, g + j])
+            leaves[f"latency_{grp}"] = np.clip(leaves[f"latency_{grp}"] + Z[:, 2 * g + 1 + j], 0.0, protocol.max_latency)
+        leaves["damping_scale"] = leaves["damping_scale"] * np.exp(Z[:, 2 * g])
+        return BODY.Params(**{k: v.astype(np.float32) for k, v in leaves.items()})
+
+
+DESIGNS = {"elbow": ElbowDesign(), "body": BodyDesign()}
+
+
+def _scalar(y, how, scale):
+    return {"min": y.min(1), "max": y.max(1), "final": y[:, -1]}[how] * scale
+
+
 def run_population(conditions, opts: PopulationOptions = PopulationOptions(), references: dict | None = None,
-                   protocol=None) -> dict:
-    """Simulate the population for each condition (float32); returns per condition the predicted
-    corridor (metres), the three output arrays and the variance shares; scores the predicted mean
-    against the test ``references`` ({condition: Reference}, in their corridor bands) with exact
-    CORA when given."""
+                   protocol=None, *, model: str = "elbow", progress: bool = False) -> dict:
+    """Simulate the population of ``model`` ("elbow", "body") for each condition (float32); returns
+    per condition the predicted corridors ({channel: Corridor}, SI; the elbow's also as
+    ``predicted``), the scalar outputs of population A and their variance shares; scores the
+    predicted mean against the test ``references`` ({condition: Reference}, in their corridor
+    bands) with exact CORA when given (the elbow only)."""
     import jax
 
-    from ..elbow.model import ELBOW
     from ..metrics import Corridor
+    from ..model import get_model
 
-    Subject = ELBOW.Subject
-    protocol = protocol or ELBOW.default_protocol
-    dist = table1_distribution()
-    height = opts.height_m or dist["height_m"]
-    if opts.body_mass_kg is not None:  # m_fh = 0.0223 · body mass: a normal body mass gives a normal m_fh
-        from ..elbow.anthropometry import FOREARM_HAND_PER_BODY_MASS as fh
-
-        mass = (fh * opts.body_mass_kg[0], fh * opts.body_mass_kg[1])
-    else:
-        mass = opts.forearm_hand_kg or dist["forearm_hand_kg"]
+    if model not in DESIGNS:
+        raise InputError(f"unknown population model {model!r}; valid: {', '.join(DESIGNS)}")
+    design, m = DESIGNS[model], get_model(model)
+    if references is not None and model != "elbow":
+        raise InputError(f"comparing a {model!r} population with test corridors is not built yet")
+    protocol = protocol or m.default_protocol
+    dist = design.distribution(opts)
     n = opts.n_subjects
-    t = np.arange(protocol.n_outputs) * protocol.output_dt
-    results = {"distribution": {"height_m": height, "forearm_hand_kg": mass, "body_mass_kg": opts.body_mass_kg,
-                                "cv": opts.cv,
-                                "latency_sd_s": opts.latency_sd, "n_subjects": n, "seed": opts.seed},
+    t = np.asarray(m.output_times(protocol), float)
+    results = {"distribution": {**dist, "cv": opts.cv, "latency_sd_s": opts.latency_sd, "n_subjects": n,
+                                "seed": opts.seed},
                "conditions": {}}
-    for ci, cond in enumerate(conditions):
-        rng = np.random.default_rng([opts.seed, ci])
-        XA, XB = sample_subjects(n, rng, height, mass), sample_subjects(n, rng, height, mass)
-        ZA, ZB = (sample_controls(n, rng, opts.cv, opts.latency_sd) for _ in range(2))
-        X = np.concatenate([XA, XB, XB])  # A, B, AB (anthropometry of B, control of A)
-        Z = np.concatenate([ZA, ZB, ZA])
-        with jax.enable_x64(False):
-            y = ELBOW.simulate_channels(_params(cond, Z), Subject(*(X.T.astype(np.float32))), protocol)["hand_y"]
-            y = np.asarray(y, float)
-        finite = np.isfinite(y).all(axis=1)
-        if not finite.all():
-            raise InputError(f"{cond}: {int((~finite).sum())} simulated subjects diverged; lower cv/latency_sd")
-        yA, yB, yAB = y[:n], y[n:2 * n], y[2 * n:]
-        mean, sd = yA.mean(0), yA.std(0, ddof=1)
-        pred = Corridor(t, mean, mean - sd, mean + sd, mean - 2 * sd, mean + 2 * sd, sd)
-        shares = {}
-        for name, f in (("peak_mm", lambda a: a.min(1) * 1e3), ("final_mm", lambda a: a[:, -1] * 1e3)):
-            s_a, s_c = first_order_shares(f(yA), f(yB), f(yAB))
-            shares[name] = {"anthropometry": s_a, "control": s_c, "interaction": 1 - s_a - s_c,
-                            "sd": float(np.std(f(yA), ddof=1))}
-        entry = {"predicted": pred, "shares": shares, "peak_mm": yA.min(1) * 1e3}
-        if references is not None:
-            entry["cora_vs_test"] = _score(references[cond], mean)
-        results["conditions"][cond] = entry
+    from .._io import progress as _progress
+
+    bar = _progress(total=len(conditions) * 3 * n, unit="run", desc=f"{model} population", enabled=progress)
+    try:
+        for ci, cond in enumerate(conditions):
+            rng = np.random.default_rng([opts.seed, ci])
+            XA, XB = design.subjects(n, rng, dist), design.subjects(n, rng, dist)
+            ZA, ZB = (design.controls(n, rng, opts) for _ in range(2))
+            X = np.concatenate([XA, XB, XB])  # A, B, AB (anthropometry of B, control of A)
+            Z = np.concatenate([ZA, ZB, ZA])
+            P, S = design.params(cond, Z, protocol), m.Subject(*(X.T.astype(np.float32)))
+            keep = {c for _, c, _, _ in design.outputs} | set(design.corridor_channels)
+            # blocks of one size (one compilation, a moving bar), balanced so that little is padding
+            block = 3 * n if not design.block else -(-3 * n // -(-3 * n // design.block))
+            parts = []
+            for i in range(0, 3 * n, block):
+                idx = np.minimum(np.arange(i, i + block), 3 * n - 1)  # the last block padded with the last run
+                with jax.enable_x64(False):
+                    out = m.simulate_channels(jax.tree.map(lambda a: a[idx], P), jax.tree.map(lambda a: a[idx], S), protocol)
+                    parts.append({k: np.asarray(out[k], float)[: min(block, 3 * n - i)] for k in keep})
+                bar.update(min(block, 3 * n - i))
+            ch = {k: np.concatenate([p[k] for p in parts]) for k in keep}
+            finite = np.all([np.isfinite(y).all(axis=1) for y in ch.values()], axis=0)
+            if not finite.all():
+                raise InputError(f"{cond}: {int((~finite).sum())} simulated subjects diverged; lower cv/latency_sd")
+            predicted = {}
+            for c in design.corridor_channels:
+                yA = ch[c][:n]
+                mean, sd = yA.mean(0), yA.std(0, ddof=1)
+                predicted[c] = Corridor(t, mean, mean - sd, mean + sd, mean - 2 * sd, mean + 2 * sd, sd)
+            shares, values = {}, {}
+            for name, c, how, scale in design.outputs:
+                y = ch[c]
+                fA, fB, fAB = (_scalar(y[k * n:(k + 1) * n], how, scale) for k in range(3))
+                s_a, s_c = first_order_shares(fA, fB, fAB)
+                shares[name] = {"anthropometry": s_a, "control": s_c, "interaction": 1 - s_a - s_c,
+                                "sd": float(np.std(fA, ddof=1))}
+                values[name] = fA
+            entry = {"corridors": predicted, "shares": shares, **values}
+            if model == "elbow":
+                entry["predicted"] = predicted["hand_y"]
+            if references is not None:
+                entry["cora_vs_test"] = _score(references[cond], predicted["hand_y"].mean)
+            results["conditions"][cond] = entry
+    finally:
+        bar.close()
     return results
 
 
@@ -239,3 +361,72 @@ def plot_population(path, results: dict, corridors: dict | None, *, reference_la
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
+
+
+#: how the body population's figure and corridor file show each channel: (label, SI -> unit, unit)
+BODY_CHANNEL_DISPLAY = {"head_x": ("head CoG forward", 1e3, "mm"), "t1_x": ("T1 forward", 1e3, "mm"),
+                        "head_pitch": ("head forward flexion", 180 / np.pi, "deg")}
+
+
+def plot_body_population(path, results: dict, *, scenario: str = "") -> None:
+    """One row per condition, one column per channel: the predicted population mean ± 1 and ± 2 SD."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .._io import atomic_path
+
+    conds = list(results["conditions"])
+    chans = list(BodyDesign.corridor_channels)
+    fig, axes = plt.subplots(len(conds), len(chans), figsize=(4.6 * len(chans), 3.3 * len(conds)), squeeze=False,
+                             sharex=True, constrained_layout=True)
+    for r, cond in enumerate(conds):
+        e = results["conditions"][cond]
+        for c, ch in enumerate(chans):
+            ax = axes[r, c]
+            label, scale, unit = BODY_CHANNEL_DISPLAY[ch]
+            p = e["corridors"][ch]
+            tm = p.time * 1e3
+            ax.fill_between(tm, p.outer_lower * scale, p.outer_upper * scale, color="C0", alpha=0.15, lw=0,
+                            label="predicted ± 2 SD")
+            ax.fill_between(tm, p.inner_lower * scale, p.inner_upper * scale, color="C0", alpha=0.3, lw=0,
+                            label="predicted ± 1 SD")
+            ax.plot(tm, p.mean * scale, color="C0", lw=1.8, label="predicted mean")
+            name = {"head_x": "head_x_peak_mm", "t1_x": "t1_x_peak_mm", "head_pitch": "head_pitch_peak_deg"}[ch]
+            sh = e["shares"][name]
+            ax.set_title(f"{cond}: {label}\npeak variance: anthropometry {sh['anthropometry']:.0%}, "
+                         f"control {sh['control']:.0%}", fontsize=9)
+            ax.set_ylabel(f"{label} [{unit}]")
+            ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time after the pulse onset [ms]")
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    n = results["distribution"]["n_subjects"]
+    fig.suptitle(f"Whole-body population of {n} sampled occupants x control parameters"
+                 + (f", {scenario}" if scenario else "") + " (model predictions, no test data)")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def write_body_corridors(path, results: dict) -> None:
+    """The body population's predicted corridors as a tidy CSV (docs/formats.md), atomically:
+    ``condition, channel, unit, time_s, mean, sd, inner_lower, inner_upper, outer_lower, outer_upper,
+    n_traces``, values in the channel's unit (mm, deg)."""
+    import csv
+
+    from .._io import atomic_write
+
+    n = results["distribution"]["n_subjects"]
+    with atomic_write(path, newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(["condition", "channel", "unit", "time_s", "mean", "sd", "inner_lower", "inner_upper", "outer_lower",
+                    "outer_upper", "n_traces"])
+        for cond, e in results["conditions"].items():
+            for ch, p in e["corridors"].items():
+                _, scale, unit = BODY_CHANNEL_DISPLAY[ch]
+                curves = [np.asarray(getattr(p, f)) * scale for f in
+                          ("mean", "sd", "inner_lower", "inner_upper", "outer_lower", "outer_upper")]
+                for i, ti in enumerate(np.asarray(p.time)):
+                    w.writerow([cond, ch, unit, f"{ti:.6f}", *(f"{c[i]:.4f}" for c in curves), n])

@@ -8,9 +8,11 @@ padded rows are dropped before writing.
 Stages of one chunk, each a jitted pure function (compiled once per process and configuration,
 cached in :data:`_KERNELS`):
 
-* simulate: ``simulate(..., save="hand")`` over the chunk (float32), hand_y in mm, a finite mask, the peak
-  index; a row with any non-finite sample is status "nonfinite", its outputs NaN. Its
-  trajectory is replaced by the reference before scoring, so it cannot poison its chunk.
+* simulate: the model's ``simulate_channels`` over the chunk (float32), its summary columns
+  (:func:`jaxelbow.model.summary_columns`: the elbow's peak hand drop, its time and the final value;
+  the body's peak, time and final value of each channel), a finite mask; a row with any non-finite
+  sample is status "nonfinite", its outputs NaN. Its trajectory is replaced by the reference before
+  scoring, so it cannot poison its chunk. Scored and kept (npz) is the model's first channel.
 * score: ``cora_kernel`` (the exact CORA of ``jaxelbow.metrics``) of each row against the condition's
   reference mean, with the corridor's inner/outer band curves when the reference has them and
   ``use_corridor_bands`` is on, else CORA's a_0/b_0 bands.
@@ -45,14 +47,18 @@ from .._io import atomic_path, atomic_write
 from ..errors import InputError
 from ..elbow.params import PARAM_NAMES, PARAM_UNITS
 from ..model import column_name
-from ..elbow.protocol import Protocol
 from .spec import SweepSpec, condition_params, design_points
 
-__all__ = ["run_sweep", "SweepResult", "PARAM_COLUMNS", "CORA_COLUMNS", "ISO_COLUMNS", "compute_chunk",
+__all__ = ["run_sweep", "SweepResult", "PARAM_COLUMNS", "param_columns", "CORA_COLUMNS", "ISO_COLUMNS", "compute_chunk",
            "KernelConfig", "connect_scheduler", "local_cluster", "worker_compiles"]
 
-#: ElbowParams field -> Parquet column (SI, unit in the name).
+#: ElbowParams field -> Parquet column (SI, unit in the name); any model's: :func:`param_columns`.
 PARAM_COLUMNS = {f: column_name(f, PARAM_UNITS[f]) for f in PARAM_NAMES}
+
+
+def param_columns(model) -> dict:
+    """The model's parameter fields -> Parquet columns (SI, unit in the name)."""
+    return {f: column_name(f, model.param_units[f]) for f in model.param_names}
 CORA_COLUMNS = {f: f"cora_{f}" for f in CoraRating._fields}
 ISO_COLUMNS = {f: f"iso_{f}" for f in IsoRating._fields}
 STATUSES = ("ok", "nonfinite")
@@ -65,7 +71,7 @@ STATUSES = ("ok", "nonfinite")
 class KernelConfig:
     """Everything static about a chunk computation (hashable: the compile-cache key)."""
 
-    protocol: Protocol
+    protocol: object  # the model's protocol
     rows: int  # rows per chunk (chunk_size)
     interval: tuple[int, int] | None  # CORA samples [i0, i1) of the simulation grid, None = no scoring
     cora_options: object = None  # CoraOptions with T_MIN/T_MAX cleared (they only pick the interval)
@@ -96,14 +102,14 @@ def _kernels(cfg: KernelConfig, mesh=None):
 
     protocol = cfg.protocol
 
+    from ..model import summary_columns
+
     def sim_stage(params, subject):
-        g, c = params.k.shape
-        # (G, C, T) [m]: the model's first channel (the elbow: hand_y)
-        y = model.simulate_channels(params, subject, protocol, execution=Execution(chunk_size=g * c))[model.channels[0]]
-        y_mm = y * 1e3  # the table's columns are in mm
-        finite = jnp.all(jnp.isfinite(y_mm), axis=-1)
-        safe = jnp.where(finite[..., None], y_mm, 0.0)
-        return y, finite, jnp.argmin(safe, axis=-1), jnp.min(safe, axis=-1), safe[..., -1]
+        g, c = params[0].shape
+        chans = model.simulate_channels(params, subject, protocol, execution=Execution(chunk_size=g * c))
+        values, index, finite = summary_columns(model.summaries, chans)
+        # (G, C, T) [SI]: the model's first channel (the elbow: hand_y), scored and kept
+        return chans[model.channels[0]], finite, values, index
 
     def score_stage(y, finite, x, bands):
         from ..metrics import cora_kernel
@@ -128,7 +134,10 @@ def _kernels(cfg: KernelConfig, mesh=None):
         sim_stage = shard(sim_stage, n, in_specs=(g, g), out_specs=g)
         score_stage = shard(score_stage, n, in_specs=(g, g, g, b), out_specs=g)
     _COMPILES["count"] += 1
-    out = (jax.jit(sim_stage), jax.jit(score_stage) if cfg.interval is not None else None)
+    # a model whose simulate_channels compiles itself (per protocol and batch shape: the body) runs
+    # it unwrapped, so that the sweep, a population and a user's own calls share one compilation
+    own = getattr(model, "compiles_itself", False) and mesh is None
+    out = (sim_stage if own else jax.jit(sim_stage), jax.jit(score_stage) if cfg.interval is not None else None)
     _KERNELS[key] = out
     return out
 
@@ -154,10 +163,10 @@ def _compute_chunk(cfg, params, subject, x, bands, sharding):
             x, bands = jax.device_put(x, g_sh), jax.device_put(bands, b_sh)
     timings = {}
     t0 = time.perf_counter()
-    y, finite, k_peak, peak, final = jax.block_until_ready(sim_fn(params, subject))
+    y, finite, values, index = jax.block_until_ready(sim_fn(params, subject))
     timings["simulate"] = time.perf_counter() - t0
-    out = {"finite": np.asarray(finite), "k_peak": np.asarray(k_peak), "peak_mm": np.asarray(peak),
-           "final_mm": np.asarray(final)}
+    out = {"finite": np.asarray(finite), "values": {k: np.asarray(v) for k, v in values.items()},
+           "peak_index": {k: np.asarray(v) for k, v in index.items()}}
     if score_fn is not None:
         t0 = time.perf_counter()
         ratings = jax.block_until_ready(score_fn(y, finite, x, bands))
@@ -266,23 +275,24 @@ class _Inputs:
     """Builds the padded float32 inputs and the metadata of a chunk from the design."""
 
     def __init__(self, spec: SweepSpec, design: dict, n_design: int):
-        self.spec, self.design, self.n_design = spec, design, n_design
-        self.heights = np.array([s.height_m for s in spec.subjects])
-        self.masses = np.array([s.forearm_hand_kg for s in spec.subjects])
-        self.labels = np.array([s.label for s in spec.subjects], dtype=object)
-        self.block = n_design * len(spec.subjects)
-
-    def __call__(self, ch: _Chunk):
         from ..model import get_model
 
-        model = get_model(self.spec.model)
-        Subject = model.Subject
+        self.spec, self.design, self.n_design = spec, design, n_design
+        self.model = get_model(spec.model)
+        #: Subject field -> (n_subjects,) values; the table's columns carry the same names (SI, unit in the name)
+        self.subject_values = {f: np.array([dict(s.values)[f] for s in spec.subjects]) for f in self.model.Subject._fields}
+        self.labels = np.array([s.label for s in spec.subjects], dtype=object)
+        self.block = n_design * len(spec.subjects)
+        self.param_columns = param_columns(self.model)
+
+    def __call__(self, ch: _Chunk):
+        model = self.model
         rows = np.arange(ch.start, ch.stop)
         pad = np.concatenate([rows, np.full(self.spec.chunk_size - rows.size, rows[-1])])
         s_idx, d_idx = pad // self.n_design, pad % self.n_design
         p64 = condition_params(self.spec, ch.condition, {k: v[d_idx] for k, v in self.design.items()})
         p32 = model.Params(*(np.asarray(v, np.float32)[None] for v in p64))
-        subj = Subject(self.heights[s_idx].astype(np.float32)[None], self.masses[s_idx].astype(np.float32)[None])
+        subj = model.Subject(**{f: v[s_idx].astype(np.float32)[None] for f, v in self.subject_values.items()})
         n = rows.size
         meta = {
             "set_id": self.spec.conditions.index(ch.condition) * self.block + rows,
@@ -290,23 +300,25 @@ class _Inputs:
             "chunk": np.full(n, ch.index, np.int32),
             "condition": np.full(n, ch.condition, dtype=object),
             "subject": self.labels[s_idx[:n]],
-            "height_m": self.heights[s_idx[:n]],
-            "forearm_hand_kg": self.masses[s_idx[:n]],
         }
-        meta.update({PARAM_COLUMNS[f]: np.asarray(getattr(p64, f))[:n] for f in PARAM_NAMES})
+        meta.update({f: v[s_idx[:n]] for f, v in self.subject_values.items()})
+        meta.update({c: np.asarray(getattr(p64, f))[:n] for f, c in self.param_columns.items()})
         return p32, subj, meta
 
 
-def _frame(meta: dict, out: dict, g: int, protocol: Protocol, scoring: bool, iso: dict | None):
+def _frame(meta: dict, out: dict, g: int, protocol, scoring: bool, iso: dict | None, summaries):
     import pandas as pd
+
+    from ..model import summary_names
 
     n = meta["set_id"].size
     finite = out["finite"][g, :n]
     nan = np.float32(np.nan)
     cols = dict(meta)
-    cols["peak_mm"] = np.where(finite, out["peak_mm"][g, :n], nan).astype(np.float32)
-    cols["peak_time_ms"] = np.where(finite, out["k_peak"][g, :n] * (protocol.output_dt * 1e3), np.nan)
-    cols["final_mm"] = np.where(finite, out["final_mm"][g, :n], nan).astype(np.float32)
+    for peak, when, final in summary_names(summaries):
+        cols[peak] = np.where(finite, out["values"][peak][g, :n], nan).astype(np.float32)
+        cols[when] = np.where(finite, out["peak_index"][when][g, :n] * (protocol.output_dt * 1e3), np.nan)
+        cols[final] = np.where(finite, out["values"][final][g, :n], nan).astype(np.float32)
     if scoring:
         for f, c in CORA_COLUMNS.items():
             cols[c] = np.where(finite, out["cora"][f][g, :n], nan).astype(np.float32)
@@ -449,8 +461,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
         if keep:
             with atomic_path(traj_dir / f"chunk-{ch.index:06d}.npz") as tmp, open(tmp, "wb") as fh:
                 np.savez(fh, set_id=meta["set_id"], time_s=np.arange(spec.protocol.n_outputs) * spec.protocol.output_dt,
-                         hand_y_mm=np.asarray(y_host[g, :n] * 1e3, np.float32))
-        df = _frame(meta, res, g, spec.protocol, ref is not None, iso_cols)
+                         **{f"{inputs.model.channels[0]}_mm": np.asarray(y_host[g, :n] * 1e3, np.float32)})
+        df = _frame(meta, res, g, spec.protocol, ref is not None, iso_cols, inputs.model.summaries)
         with atomic_path(_chunk_path(parts, ch.index)) as tmp:
             df.to_parquet(tmp, engine="pyarrow", index=True)  # set_id stored as a column, not a range
         timings["write"] += time.perf_counter() - t0

@@ -85,11 +85,14 @@ class Axis:
 
 @dataclass(frozen=True)
 class SubjectEntry:
-    """A subject of the sweep: ``label`` is "average" or the id in the subjects file."""
+    """A subject of the sweep: ``label`` ("average", an id of the subjects file, or the file's own
+    label) and ``values``, the model's Subject fields (SI) as (name, value) pairs in field order."""
 
     label: str
-    height_m: float
-    forearm_hand_kg: float
+    values: tuple[tuple[str, float], ...]
+
+    def subject(self, Subject):
+        return Subject(**dict(self.values))
 
 
 @dataclass(frozen=True)
@@ -113,7 +116,7 @@ class SweepSpec:
     axes: tuple[Axis, ...]
     conditions: tuple[str, ...]
     subjects: tuple[SubjectEntry, ...]
-    protocol: Protocol = field(default_factory=Protocol)
+    protocol: Any = field(default_factory=Protocol)  # the model's protocol
     fixed: tuple[tuple[str, float], ...] = ()
     design: str = "factorial"
     sampler: str = "sobol"
@@ -146,6 +149,8 @@ class SweepSpec:
         if d["model"] == "elbow":  # the elbow's tables keep the fingerprints they had before models were named
             d.pop("model")
         d["protocol"] = asdict(self.protocol)
+        # one flat record per subject (the elbow's tables keep the fingerprints they had before subjects were generic)
+        d["subjects"] = [{"label": e.label, **dict(e.values)} for e in self.subjects]
         blob = json.dumps(d, sort_keys=True, default=repr).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -174,12 +179,9 @@ def _unknown(where: str, got, valid) -> None:
 
 
 def _number(where: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(f"{where}={v!r} is not a number")
-    x = float(v)
-    if not math.isfinite(x):
-        raise InputError(f"{where}={v!r} is not finite")
-    return x
+    from .._io import number_value
+
+    return number_value(where, v)
 
 
 def _int(where: str, v, lo: int = 1) -> int:
@@ -255,50 +257,70 @@ def _parse_conditions(src: str, v, model) -> tuple[str, ...]:
     return tuple(c for c in CONDITIONS if c in v)  # paper order
 
 
-def _parse_subjects(src: str, v, subjects_file: str | None, base_dir: Path) -> tuple[SubjectEntry, ...]:
-    from ..elbow.anthropometry import AVERAGE_SUBJECT, load_subjects
-
+def _parse_subjects(src: str, v, subjects_file: str | None, base_dir: Path, model) -> tuple[SubjectEntry, ...]:
+    """The sweep's subjects: the model's default subject (its label, e.g. "average"), integer ids of
+    a subjects file (models that have one), or inline tables of Subject fields (any model; an
+    optional ``label``; every field without a default is required)."""
+    default_label = getattr(model, "subject_label", "average")
+    fields = model.Subject._fields
     if v is None:
-        v = ["average"]
+        v = [default_label]
     table = None
     path = None if subjects_file is None else (base_dir / subjects_file)
+    read_table = getattr(model, "subjects_table", None)
+    if subjects_file is not None and read_table is None:
+        raise InputError(f"{src}: subjects_file: model {model.name!r} has no subjects file; give subjects as "
+                         f"{default_label!r} or inline tables of {', '.join(fields)}")
 
     def get_table():
         nonlocal table
+        if read_table is None:
+            raise InputError(f"{src}: model {model.name!r} has no subjects file; give subjects as "
+                             f"{default_label!r} or inline tables of {', '.join(fields)}")
         if table is None:
-            table = load_subjects(path)
+            table = read_table(path)
         return table
 
     if v == "all":
         v = sorted(get_table())
-    if isinstance(v, (str, int)):
+    if isinstance(v, (str, int, dict)):
         v = [v]
     if not isinstance(v, list) or not v:
-        raise InputError(f"{src}: subjects={v!r} must be 'all', 'average' or a list of ids in {path}")
+        raise InputError(f"{src}: subjects={v!r} must be 'all', {default_label!r}, a list of ids in {path} or of "
+                         f"inline tables ({', '.join(fields)})")
+
+    def entry(label, sub):
+        return SubjectEntry(str(label), tuple((f, float(getattr(sub, f))) for f in fields))
+
     out = []
-    for s in v:
-        if s == "average":
-            out.append(SubjectEntry("average", float(AVERAGE_SUBJECT.height_m), float(AVERAGE_SUBJECT.forearm_hand_kg)))
+    for i, s in enumerate(v):
+        if s == default_label:
+            out.append(entry(default_label, model.default_subject))
         elif isinstance(s, int) and not isinstance(s, bool):
             if s not in get_table():
                 raise InputError(f"{src}: subject {s} is not in {path} (have {sorted(get_table())})")
-            sub = get_table()[s]
-            out.append(SubjectEntry(str(s), float(sub.height_m), float(sub.forearm_hand_kg)))
+            out.append(entry(s, get_table()[s]))
+        elif isinstance(s, dict):
+            where = f"{src}: subjects[{i}]"
+            _unknown(where, s, set(fields) | {"label"})
+            optional = getattr(model.Subject, "_field_defaults", {})
+            missing = [f for f in fields if f not in s and f not in optional]
+            if missing:
+                raise InputError(f"{where}: missing {', '.join(missing)} (a subject table gives {', '.join(fields)})")
+            vals = {f: _number(f"{where} {f}", s[f]) if f in s else float(optional[f]) for f in fields}
+            sub = model.Subject(**vals)
+            try:
+                model.validate_subject(sub)
+            except InputError as exc:
+                raise InputError(f"{where}: {exc}") from None
+            out.append(entry(s.get("label", f"subject{i + 1}"), sub))
         else:
-            raise InputError(f"{src}: subject {s!r} must be 'average' or an integer id in {path}")
+            ids = f"an integer id in {path}, " if read_table is not None else ""
+            raise InputError(f"{src}: subject {s!r} must be {default_label!r}, {ids}or an inline table "
+                             f"of {', '.join(fields)}")
     if len({e.label for e in out}) != len(out):
         raise InputError(f"{src}: subjects {v!r} has duplicates")
     return tuple(out)
-
-
-def _parse_protocol(src: str, t) -> Protocol:
-    if t is None:
-        return Protocol()
-    if not isinstance(t, dict):
-        raise InputError(f"{src}: [protocol] must be a table")
-    _unknown(f"{src}: [protocol]", t, Protocol.__dataclass_fields__)
-    vals = {k: (v if k == "jerk_mode" else _number(f"{src}: protocol {k}", v)) for k, v in t.items()}
-    return Protocol(**vals)
 
 
 def _parse_reference(src: str, t, base_dir: Path) -> ReferenceSpec | None:
@@ -380,9 +402,11 @@ def parse_spec(data: dict, *, source: str = "<memory>", base_dir: str | Path = "
         model = get_model(model_name)
     except InputError as exc:
         raise InputError(f"{src}: {exc}") from None
-    if model_name != "elbow":
-        raise InputError(f"{src}: model={model_name!r}: sweeps of the whole body are not built yet (docs/body.md); "
-                         "model 'elbow' runs")
+    from ..model import SWEEP_REQUIRED
+
+    lacking = [a for a in SWEEP_REQUIRED if not hasattr(model, a)]
+    if lacking:
+        raise InputError(f"{src}: model {model_name!r} cannot run sweeps: it lacks {', '.join(lacking)}")
 
     design = sw.get("design", "factorial")
     if design not in DESIGNS:
@@ -424,13 +448,16 @@ def parse_spec(data: dict, *, source: str = "<memory>", base_dir: str | Path = "
         n = 0
 
     reference = _parse_reference(src, data.get("reference"), base_dir)
+    if reference is not None and not getattr(model, "sweep_scoring", True):
+        raise InputError(f"{src}: [reference]: scoring a {model_name!r} sweep against a reference is not built yet; "
+                         "drop [reference] (the table still carries every channel's peak, peak time and final value)")
     spec = SweepSpec(
         name=str(sw.get("name", Path(source).stem)),
         description=str(sw.get("description", "")),
         axes=axes,
         conditions=_parse_conditions(src, get("conditions"), model),
-        subjects=_parse_subjects(src, get("subjects"), get("subjects_file"), base_dir),
-        protocol=_parse_protocol(src, data.get("protocol")),
+        subjects=_parse_subjects(src, get("subjects"), get("subjects_file"), base_dir, model),
+        protocol=model.protocol_from_table(src, data.get("protocol"), base_dir),
         fixed=fixed_t,
         design=design,
         sampler=sampler,
