@@ -229,11 +229,9 @@ def _unknown(where: str, got, valid) -> None:
 
 
 def _number(where: str, v, *, lo: float | None = None, positive: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(f"{where}={v!r} is not a number")
-    x = float(v)
-    if not math.isfinite(x):
-        raise InputError(f"{where}={v!r} is not finite")
+    from .._io import number_value
+
+    x = number_value(where, v)
     if positive and x <= 0:
         raise InputError(f"{where}={v!r} must be > 0")
     if lo is not None and x < lo:

@@ -107,7 +107,6 @@ def _names(text, valid, what):
 
 
 def run_fit(args) -> int:
-    import dataclasses
     import time
 
     from ._common import body_subject_from_args, check_output_dir, check_output_path, parse_assignments
@@ -131,12 +130,7 @@ def run_fit(args) -> int:
                 raise InputError(f"--weights {k}: not one of the --channels ({', '.join(channels)})")
             if isinstance(v, str):
                 raise InputError(f"--weights {k}={v!r} is not a number")
-    if args.scenario not in VEHICLE_SCENARIOS:
-        raise InputError(f"--scenario {args.scenario!r}; valid: {', '.join(VEHICLE_SCENARIOS)}")
-    if not (0.1 <= args.duration_s <= 5.0):
-        raise InputError(f"--duration-s {args.duration_s!r}: must lie in [0.1, 5] s")
-    if not (0.2 <= args.settle_s <= 5.0):
-        raise InputError(f"--settle-s {args.settle_s!r}: must lie in [0.2, 5] s")
+    sc = vehicle_scenario(args.scenario, args.duration_s, args.settle_s)
     for opt in ("starts", "steps"):
         if getattr(args, opt) < 1:
             raise InputError(f"--{opt} {getattr(args, opt)!r} must be >= 1")
@@ -149,12 +143,10 @@ def run_fit(args) -> int:
     subject = body_subject_from_args(args)
     from ..body.data import read_body_traces, synthetic_body_traces, write_body_traces
     from ..body.rollout import BodyProtocol
-    from ..body.scenario import load_scenario
     from ..fit import fit
     from ..fit.structure import free_structure
     from ..reference import reference_from_traces
 
-    sc = dataclasses.replace(load_scenario(args.scenario), duration_s=float(args.duration_s), settle_s=float(args.settle_s))
     protocol = BodyProtocol(scenario=sc, occupant=args.occupant)
     truth = None
     if args.data is None:
@@ -416,3 +408,22 @@ def _write_csv(path, out) -> None:
         w.writerow(list(cols))
         for row in zip(*cols.values()):
             w.writerow([f"{v:.6g}" for v in row])
+
+
+def vehicle_scenario(name: str, duration_s: float | None = None, settle_s: float | None = None):
+    """The shipped vehicle scenario ``name``, its record (``--duration-s``, 0.1–5 s) and settling
+    (``--settle-s``, 0.2–5 s) overridden where given: ``body fit`` and ``population --model body``."""
+    import dataclasses
+
+    from ..body.scenario import load_scenario
+
+    if name not in VEHICLE_SCENARIOS:
+        raise InputError(f"--scenario {name!r}: not a vehicle scenario; valid: {', '.join(VEHICLE_SCENARIOS)}")
+    over = {}
+    for opt, v, lo, hi in (("duration_s", duration_s, 0.1, 5.0), ("settle_s", settle_s, 0.2, 5.0)):
+        if v is not None:
+            if not lo <= v <= hi:
+                raise InputError(f"--{opt.replace('_', '-')} {v!r}: must lie in [{lo:g}, {hi:g}] s")
+            over[opt] = float(v)
+    sc = load_scenario(name)
+    return dataclasses.replace(sc, **over) if over else sc

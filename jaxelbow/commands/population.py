@@ -26,7 +26,10 @@ def register(sub) -> None:
         "of data/subjects.csv) crossed with control parameters (kp, ki, c_ext x lognormal(0, cv), latency + "
         "N(0, latency_sd)) around each condition's preset; simulate (float32), write the predicted corridors "
         "(mean +/- 1 and 2 SD), a Fig. 3 style figure against the test corridors, and first-order Sobol "
-        "shares of the peak drop's variance (anthropometry vs control; 3 N simulations per condition).",
+        "shares of the peak drop's variance (anthropometry vs control; 3 N simulations per condition). "
+        "--model body: stature and body mass ~ Normal (default Table 1's), sex by --female-share, crossed with "
+        "per-group kp, ki and latency and the passive damping scale; predicted corridors of head x, T1 x and head "
+        "pitch and the variance shares of their peaks (model predictions: no test data).",
     )
     p.add_argument("--model", choices=("elbow", "body"), default="elbow",
                    help="elbow (default) or body: the whole-body occupant in a vehicle scenario (stature, body mass and "
@@ -134,10 +137,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_body(args, out) -> int:
     """``population --model body``: the whole-body pipeline of jaxelbow.sweep.population (BodyDesign)."""
-    import dataclasses
-
     from ..body.rollout import BodyProtocol
-    from ..body.scenario import load_scenario
     from ..sweep.population import PopulationOptions, plot_body_population, run_population, write_body_corridors
 
     if args.forearm_hand:
@@ -146,17 +146,9 @@ def _run_body(args, out) -> int:
         raise InputError(f"--reference {args.reference}: comparing a body population with test corridors is not built "
                          "yet (the body population predicts corridors only)")
     args.scenario, args.occupant = args.scenario or "braking", args.occupant or "driver"
-    sc = load_scenario(args.scenario)
-    if sc.elbow_jerk is not None or not sc.has_motion:
-        raise InputError(f"--scenario {args.scenario}: the body population takes a vehicle scenario with motion")
-    over = {}
-    for opt, key, lo, hi in (("duration_s", "duration_s", 0.1, 5.0), ("settle_s", "settle_s", 0.2, 5.0)):
-        v = getattr(args, opt)
-        if v is not None:
-            if not lo <= v <= hi:
-                raise InputError(f"--{opt.replace('_', '-')} {v!r}: must lie in [{lo:g}, {hi:g}] s")
-            over[key] = float(v)
-    sc = dataclasses.replace(sc, **over) if over else sc
+    from .body import vehicle_scenario
+
+    sc = vehicle_scenario(args.scenario, args.duration_s, args.settle_s)
     protocol = BodyProtocol(scenario=sc, occupant=args.occupant, max_latency=min(0.2, 0.5 * sc.duration_s))
     opts = PopulationOptions(n_subjects=args.n_subjects, seed=args.seed, height_m=tuple(args.height) if args.height else None,
                              body_mass_kg=tuple(args.body_mass) if args.body_mass else None,

@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from .._io import number_value as _number
 from ..errors import InputError
 from ..model import get_model
 from ..elbow.protocol import Protocol
@@ -176,12 +177,6 @@ def _unknown(where: str, got, valid) -> None:
     bad = sorted(set(got) - set(valid))
     if bad:
         raise InputError(f"{where}: unknown key {bad[0]!r}; valid: {', '.join(sorted(valid))}")
-
-
-def _number(where: str, v) -> float:
-    from .._io import number_value
-
-    return number_value(where, v)
 
 
 def _int(where: str, v, lo: int = 1) -> int:
