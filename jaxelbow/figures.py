@@ -146,7 +146,7 @@ def plot_simulation_vs_test(path, simulations: Mapping, corridors: Mapping, cora
             v = float(getattr(v, "total", v))
             score = f"CORA = {v:.3f}"
             if paper_cora and cond in paper_cora:
-                score += f" (paper {float(paper_cora[cond]):.3f})"
+                score += f" (paper, vs its volunteers: {float(paper_cora[cond]):.3f})"  # context, not comparable
             head += "\n" + score
         ax.set_title(head, fontsize=10)
         ax.legend(loc="lower right", fontsize=8)

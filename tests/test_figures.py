@@ -59,7 +59,7 @@ def test_plot_simulation_vs_test(tmp_path, corridors):
     path = tmp_path / "fig5.png"
     fig = figures.plot_simulation_vs_test(path, sims, corridors, scores, paper_cora=PAPER_CORA, label=LABEL)
     _check(fig, path)
-    assert "CORA = 0.900 (paper 0.916)" in fig.axes[0].get_title()
+    assert "CORA = 0.900 (paper, vs its volunteers: 0.916)" in fig.axes[0].get_title()
     with pytest.raises(InputError, match="open_eye_tensed"):
         figures.plot_simulation_vs_test(tmp_path / "x.png", {}, corridors, scores)
     assert not (tmp_path / "x.png").exists()
