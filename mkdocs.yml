@@ -23,6 +23,7 @@ nav:
   - The elbow model: model.md
   - The whole body: body.md
   - Scoring: scoring.md
+  - Fitting and intervals: fitting.md
   - Channels: channels.md
   - File formats: formats.md
   - Command line: cli.md

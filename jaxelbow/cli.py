@@ -73,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         _persistent_compilation_cache()
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = ["jaxelbow", *(sys.argv[1:] if argv is None else argv)]  # for provenance records
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

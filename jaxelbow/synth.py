@@ -42,6 +42,7 @@ from .errors import InputError, check_nonnegative, check_positive
 from .elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN, PRESETS
 
 __all__ = [
+    "structured_volunteers",
     "SynthSettings",
     "VirtualVolunteers",
     "generate",
@@ -245,18 +246,68 @@ def generate(settings: SynthSettings = SynthSettings(), subjects: Mapping | None
     if not np.isfinite(y_true).all():
         raise InputError("the truth simulation diverged; reduce the variation in the settings")
     traces = {}
-    n_noise = draws["noise"].shape[-1]
     for row, y in zip(truth, y_true):
         i, j, k = ids.index(row["subject"]), CONDITIONS.index(row["condition"]), row["trial"] - 1
-        first = row["frame_phase_s"] - 1.0 / fps  # in [-1/fps, 0): one frame at rest before the cut
-        n = int(math.ceil((1.0 - first) * fps - 1e-9)) + 1  # the last frame at or after 1.0 s
-        t = first + np.arange(n) / fps
-        if n > n_noise:  # pragma: no cover - guarded by the draw size
-            raise InputError("internal: not enough noise draws")
-        y_frames = np.where(t < 0, 0.0, np.interp(t, t_sim, y))
-        y_frames = y_frames + settings.noise_sd * draws["noise"][i, j, k, :n]
-        traces[(row["subject"], row["condition"], row["trial"])] = (np.round(t, 6), np.round(y_frames, 6))
+        traces[(row["subject"], row["condition"], row["trial"])] = _video(
+            t_sim, y, row["frame_phase_s"], fps, settings.noise_sd * draws["noise"][i, j, k])
     return VirtualVolunteers(ResponseSet.from_traces(traces, "<synthetic virtual volunteers>"), truth, settings)
+
+
+def _video(t_sim, y, phase, fps, noise):
+    """A simulated trace as video frames: the first frame ``phase`` − 1/fps (within one frame before
+    the cut, at rest), the last at or after 1.0 s; ``noise`` (at least that many values) added."""
+    first = phase - 1.0 / fps
+    n = int(math.ceil((1.0 - first) * fps - 1e-9)) + 1
+    if n > len(noise):  # pragma: no cover - guarded by the draw size
+        raise InputError("internal: not enough noise draws")
+    t = first + np.arange(n) / fps
+    y_frames = np.where(t < 0, 0.0, np.interp(t, t_sim, y)) + noise[:n]
+    return np.round(t, 6), np.round(y_frames, 6)
+
+
+def structured_volunteers(values: Mapping[str, float], *, structure: str = "paper", n_subjects: int = 5,
+                          n_trials: int = 2, noise_sd: float = 0.0015, frame_rate: float = 30.0, seed: int = 0,
+                          sim_dt: float = 0.001):
+    """SYNTHETIC responses from exactly a fit structure's model: every trace is the elbow model of
+    ``structure`` with ``values`` (missing quantities at the paper's), the average subject, no
+    activation lag and no variation between subjects or trials, sampled as 30 frames/s video with a
+    random frame phase per trace and Gaussian digitisation noise ``noise_sd`` [m]. The recovery case:
+    a fit of that structure has a true answer, ``values``. Returns a ResponseSet."""
+    import jax
+
+    from .dataset import ResponseSet
+    from .elbow.model import ELBOW
+    from .elbow.protocol import Protocol
+    from .fit.structure import make_structure
+
+    check_positive("frame_rate", frame_rate)
+    check_nonnegative("noise_sd", noise_sd)
+    for name, n in (("n_subjects", n_subjects), ("n_trials", n_trials)):
+        if not (isinstance(n, int) and n >= 1):
+            raise InputError(f"{name}={n!r} must be an integer >= 1")
+    st = make_structure(ELBOW, structure)
+    names = {q.name for q in st.quantities}
+    unknown = [k for k in values if k not in names]
+    if unknown:
+        raise InputError(f"{unknown[0]!r} is not a quantity of the {structure!r} structure; valid: {', '.join(names)}")
+    duration = round(math.ceil((1.0 + 2.0 / frame_rate) * 10) / 10, 6)
+    protocol = Protocol(duration=duration, dt=sim_dt, output_dt=sim_dt)
+    with jax.enable_x64(True):
+        y = {k: np.asarray(v, float) for k, v in
+             ELBOW.simulate_channels(st.params({k: float(v) for k, v in values.items()}), ELBOW.default_subject,
+                                     protocol).items()}["hand_y"]  # (n_conditions, T)
+    if not np.isfinite(y).all():
+        raise InputError(f"the structure's response with {dict(values)} is not finite")
+    t_sim = np.arange(y.shape[-1]) * sim_dt
+    rng = np.random.default_rng(seed)
+    traces = {}
+    for s in range(1, n_subjects + 1):
+        for j, c in enumerate(st.conditions):
+            for tr in range(1, n_trials + 1):
+                phase = rng.uniform(0, 1 / frame_rate)
+                noise = noise_sd * rng.standard_normal(int(frame_rate * 1.2) + 3)
+                traces[(s, c, tr)] = _video(t_sim, y[j], phase, frame_rate, noise)
+    return ResponseSet.from_traces(traces, f"<SYNTHETIC: the {structure} structure's PID model, exact>")
 
 
 def intra_subject_cora(responses, *, first: int = 1, second: int = 2) -> dict:

@@ -86,6 +86,7 @@ def _under_file_cases():
         "simulate --plot": (["simulate", "--condition", "open_eye_tensed", "--plot", "afile/fig.png"], "--plot"),
         "fit --out": (["fit", "--out", "afile/fit_results"], "--out"),
         "fit --out FILE": (["fit", "--out", "afile"], "--out"),
+        "select --out": (["select", "--out", "afile/sel"], "--out"),
         "corridors --out": (["corridors", "--data", data, "--out", "afile/c.csv"], "--out"),
         "corridors --plot": (["corridors", "--data", data, "--out", "c.csv", "--plot", "afile/c.png"], "--plot"),
         "population --out": (["population", "--n-subjects", "4", "--out", "afile/pop"], "--out"),
@@ -269,7 +270,7 @@ def test_fit_table_columns_fit_their_content():
             for ln in lines[1:]:
                 assert ln[end - 1] != " " and (len(ln) == end or ln[end] == " "), (n, ln)
 
-    right_edges_aligned(quantities, ["fitted", "paper"])
+    right_edges_aligned(quantities, ["fitted (CORA)", "paper"])
     right_edges_aligned(params, FIT_PARAMS)
     units = params[-1]
     assert units.startswith("(units)")
@@ -336,3 +337,17 @@ def test_sweep_resume_on_a_finished_table_says_so(work, capsys):
     text = capsys.readouterr().out
     assert "all 2 rows already done; nothing to run" in text and "status {}" not in text
     assert snapshot(out) == before
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--candidates", "paper,nope"], "unknown structure 'nope'"),
+    (["--candidates", "paper,paper"], "names a structure twice"),
+    (["--candidates", " , "], "names no structure"),
+    (["--starts", "0"], "--starts 0 must be >= 1"),
+    (["--conditions", "eyes_wide"], "unknown condition"),
+])
+def test_select_bad_input_is_one_line_before_any_work(work, capsys, args, needle):
+    t0 = time.perf_counter()
+    assert run(["select", "--out", "sel", *args]) == 2
+    one_error_line(capsys, needle)
+    assert time.perf_counter() - t0 < 10 and not (work / "sel" / "selection.json").exists()

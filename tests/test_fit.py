@@ -115,6 +115,18 @@ def test_fit_command_line(tmp_path, capsys):
     assert isinstance(opt["converged"], bool)
     assert any("without meeting its convergence" in w for w in saved["warnings"]) == (opt["stopped"] == "max_steps")
     assert all(q["at_bound"] in (None, "lower", "upper") for q in saved["structure"]["quantities"].values())
+    # intervals keyed like the structure's free quantities, around the MAP, inside the bounds
+    assert saved["schema_version"] == 2 and set(saved["intervals"]) == {"kp[closed_eye_tensed]",
+                                                                       "latency[closed_eye_tensed]"}
+    for name, (lo, hi) in saved["intervals"].items():
+        q = saved["structure"]["quantities"][name]
+        assert q["bounds"][0] <= lo <= q["map"] <= hi <= q["bounds"][1]
+    assert saved["uncertainty"]["n_samples"]["closed_eye_tensed"] > 100
+    prov = saved["provenance"]
+    assert prov["jaxelbow_version"] == je.__version__ and "fit" in prov["command_line"]
+    import hashlib
+
+    assert saved["data"]["sha256"] == hashlib.sha256((tmp_path / "responses.csv").read_bytes()).hexdigest()
 
     bad = tmp_path / "one"
     bad.mkdir()
@@ -123,6 +135,13 @@ def test_fit_command_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "at least 2 subjects" in err[0]
     assert not (tmp_path / "o2" / "fit.json").exists()
+    for args, msg in ((["--level", "1.2"], "--level 1.2 must lie between 0 and 1"),
+                      (["--bootstrap", "-3"], "--bootstrap -3 must be >= 0"),
+                      (["--bootstrap", "5", "--intervals", "none"], "--bootstrap 5 needs --intervals laplace")):
+        assert main(["fit", "--data", str(tmp_path), "--out", str(tmp_path / "o3"), *args]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and msg in err[0], err
+        assert not (tmp_path / "o3" / "fit.json").exists()
 
 
 def test_shipped_data_structured_fit_improves_on_its_start_and_reports_sensitivity():

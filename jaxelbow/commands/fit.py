@@ -25,8 +25,10 @@ def register(sub) -> None:
     p.add_argument("--data", help="responses CSV, or a directory holding one "
                    "(default: the shipped SYNTHETIC virtual volunteers)")
     p.add_argument("--conditions", help="comma-separated condition keys (default: all in the data)")
-    p.add_argument("--structure", choices=("paper", "free"), default="paper",
-                   help="paper: the paper's hypotheses as shared quantities (default); free: each condition its own")
+    p.add_argument("--structure", choices=("paper", "paper+kd", "paper+activation", "free"), default="paper",
+                   help="paper: the paper's hypotheses as shared quantities (default); paper+kd: with the derivative "
+                   "gain fitted; paper+activation: with activation dynamics (tau_tensed, tau_relaxed, not in the "
+                   "paper); free: each condition its own")
     p.add_argument("--free", help="comma-separated free quantities (paper: k,c_tensed,c_ext_relaxed,kp_open,kp_closed,"
                    "ki,kd,relaxed_gain_factor,latency_closed; free: k,c_ext,c_flex,kp,ki,kd,latency)")
     p.add_argument("--objective", choices=("mean", "corridors", "trials"), default="mean",
@@ -40,6 +42,12 @@ def register(sub) -> None:
     p.add_argument("--learning-rate", type=float, default=0.1, help="Adam peak learning rate (default 0.1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start sampler")
     p.add_argument("--sensitivity", action="store_true", help="also print elasticities and identifiability")
+    p.add_argument("--intervals", choices=("laplace", "none"), default="laplace",
+                   help="laplace (default): MAP and Laplace intervals of a Gaussian likelihood on the raw samples, "
+                   "profile likelihoods for correlated pairs (docs/fitting.md); none: skip")
+    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="also N subject-bootstrap refits of the MAP (percentile intervals; default 0: none)")
+    p.add_argument("--level", type=float, default=0.95, help="interval probability (default 0.95)")
     p.add_argument("--out", help="output directory for fit.json and fit.png (default ./fit_results; never inside "
                    "the data folder or the shipped package data unless named here)")
     p.add_argument("--no-plot", action="store_true", help="do not write the figure")
@@ -72,12 +80,18 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(out_dir / "fit.json", "--out")
     if not args.no_plot:
         check_output_path(out_dir / "fit.png", "--out")
+    if not (0 < args.level < 1):
+        raise InputError(f"--level {args.level!r} must lie between 0 and 1")
+    if args.bootstrap < 0:
+        raise InputError(f"--bootstrap {args.bootstrap!r} must be >= 0")
+    if args.bootstrap and args.intervals == "none":
+        raise InputError(f"--bootstrap {args.bootstrap} needs --intervals laplace")
     from ..dataset import find_responses, is_synthetic, read_responses
     from ..elbow.model import ELBOW
     from ..elbow.presets import PAPER_CORA
     from ..fit import fit, make_structure
     from ..reference import references_from_responses
-    from ..fit.report import format_table, result_to_dict, write_json
+    from ..fit.report import file_sha256, format_table, provenance, read_truth, result_to_dict, write_json
 
     from ..resources import default_dataset
 
@@ -87,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
     conditions = None if not args.conditions else [c.strip() for c in args.conditions.split(",") if c.strip()]
     for c in conditions or ():
         ELBOW.preset(c)  # an unknown name: one line listing the valid ones
+
     subject = subject_from_args(args)
     protocol = protocol_from_args(args)
     targets = references_from_responses(responses, protocol, conditions=conditions, mode=args.objective)
@@ -99,6 +114,12 @@ def run(args: argparse.Namespace) -> int:
     result = fit(targets, structure, subject=subject, protocol=protocol,
                  starts=args.starts, seed=args.seed, max_steps=args.steps, learning_rate=args.learning_rate,
                  bounds=_bounds(args.bound), progress=not args.no_progress and (sys.stderr.isatty() or not args.json))
+    unc = None
+    if args.intervals == "laplace":
+        from ..fit.uncertainty import laplace, samples_from_responses
+
+        unc = laplace(result, samples_from_responses(responses, targets), subject=subject, protocol=protocol,
+                      level=args.level, bootstrap=args.bootstrap, seed=args.seed)
     sens = ident = None
     if args.sensitivity:
         from ..fit.analysis import identifiability, sensitivity
@@ -107,11 +128,14 @@ def run(args: argparse.Namespace) -> int:
         ident = identifiability(result, targets, subject=subject, protocol=protocol)
     from ..fit.report import fit_warnings
 
-    for w in fit_warnings(result):
+    for w in fit_warnings(result) + (unc.warnings if unc else []):
         print(f"warning: {w}", file=sys.stderr)
     data = {"source": str(src), "synthetic": synthetic, "subjects": responses.subjects(),
-            "conditions": list(targets), "n_traces": len(responses)}
-    payload = result_to_dict(result, data=data, sensitivity=sens, identifiability=ident)
+            "conditions": list(targets), "n_traces": len(responses), "sha256": file_sha256(src)}
+    truth = read_truth(src) if synthetic else None
+    payload = result_to_dict(result, data=data, sensitivity=sens, identifiability=ident, uncertainty=unc,
+                             truth=truth)
+    payload["provenance"] = provenance(getattr(args, "argv", None))
     payload["run_time_s"] = time.perf_counter() - t0  # the whole job: reading, fitting, scoring
     write_json(out_dir / "fit.json", payload)
     fig_path = None
@@ -125,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         json.dump(payload, sys.stdout, indent=2)
         sys.stdout.write("\n")
         return 0
-    print(format_table(result, sensitivity=sens, identifiability=ident))
+    print(format_table(result, sensitivity=sens, identifiability=ident, uncertainty=unc, truth=truth))
     print()
     print(f"{result.steps} steps ({result.stopped}), {result.simulations} simulations, "
           f"{payload['run_time_s']:.1f} s wall")

@@ -22,9 +22,9 @@ FIT_PARAMS = ("k", "c_ext", "c_flex", "kp", "ki", "kd", "latency")
 
 
 def _structures():
-    from .structure import paper_structure
+    from .structure import paper_activation_structure, paper_kd_structure, paper_structure
 
-    return {"paper": paper_structure}
+    return {"paper": paper_structure, "paper+kd": paper_kd_structure, "paper+activation": paper_activation_structure}
 
 
 @dataclass(frozen=True)

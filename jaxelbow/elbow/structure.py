@@ -16,7 +16,11 @@ from ..fit.structure import Quantity, Structure, check_free
 from .params import PARAM_UNITS, ElbowParams
 from .presets import BOUNDS, CLOSED_EYE_LATENCY, CONDITIONS, PRESETS, RELAXED_GAIN_FACTOR
 
-__all__ = ["paper_structure"]
+__all__ = ["paper_structure", "paper_activation_structure", "paper_kd_structure"]
+
+#: start value and bounds of the activation time constants of the ``paper+activation`` extension [s]
+ACTIVATION_START = 0.02
+ACTIVATION_BOUNDS = (0.002, 0.1)
 
 
 def _paper_quantities(conditions):
@@ -41,6 +45,16 @@ def _paper_quantities(conditions):
     return tuple(q for q in qs if q.conditions)
 
 
+def _activation_quantities(conditions):
+    tensed = tuple(c for c in conditions if c.endswith("tensed"))
+    relaxed = tuple(c for c in conditions if c.endswith("relaxed"))
+    qs = [Quantity("tau_tensed", ACTIVATION_BOUNDS, ACTIVATION_START, "s", tensed,
+                   "activation time constant of the active torque, tensed (not in the paper)", published=False),
+          Quantity("tau_relaxed", ACTIVATION_BOUNDS, ACTIVATION_START, "s", relaxed,
+                   "activation time constant of the active torque, relaxed (not in the paper)", published=False)]
+    return tuple(q for q in qs if q.conditions)
+
+
 def _paper_build(v):
     out = {}
     for c in CONDITIONS:
@@ -54,21 +68,40 @@ def _paper_build(v):
             ki=v["ki"] * factor,
             kd=v["kd"] * factor,
             latency=v["latency_closed"] if eyes == "closed" else 0.0 * v["k"],
+            # activation dynamics only in the extension (0 = off)
+            activation_tau=v.get(f"tau_{state}", 0.0 * v["k"]),
         )
     return out
 
 
-def paper_structure(model=None, conditions: Sequence[str] = CONDITIONS, free: Sequence[str] | None = None) -> Structure:
-    """The paper's structure on ``conditions`` (a subset keeps only the quantities acting on it)."""
+def paper_structure(model=None, conditions: Sequence[str] = CONDITIONS, free: Sequence[str] | None = None, *,
+                    name: str = "paper", activation: bool = False, kd: bool = False) -> Structure:
+    """The paper's structure on ``conditions`` (a subset keeps only the quantities acting on it).
+    Extensions (model selection, docs/fitting.md): ``activation`` adds first-order activation
+    dynamics on the active torque with one time constant for tensed and one for relaxed
+    (``tau_tensed``, ``tau_relaxed``; not in the paper); ``kd`` frees the derivative gain, which
+    the paper dropped."""
     from .model import ELBOW
 
     conditions = tuple(conditions)
-    quantities = _paper_quantities(conditions)
+    quantities = _paper_quantities(conditions) + (_activation_quantities(conditions) if activation else ())
     names = tuple(q.name for q in quantities)
     if free is None:
-        free = tuple(n for n in names if n != "kd")  # the paper dropped K_d as insensitive
-    check_free(free, names, "paper")
+        free = tuple(n for n in names if n != "kd" or kd)  # the paper dropped K_d as insensitive
+    check_free(free, names, name)
     # quantities that act on none of the chosen conditions are absent; the build still needs a value
-    every = {q.name: q.paper for q in _paper_quantities(CONDITIONS)}
-    return Structure("paper", conditions, quantities, tuple(free),
+    every = {q.name: q.paper for q in _paper_quantities(CONDITIONS) + (_activation_quantities(CONDITIONS)
+                                                                        if activation else ())}
+    return Structure(name, conditions, quantities, tuple(free),
                      lambda v: {c: _paper_build({**every, **v})[c] for c in conditions}, ELBOW)
+
+
+def paper_activation_structure(model=None, conditions: Sequence[str] = CONDITIONS,
+                               free: Sequence[str] | None = None) -> Structure:
+    """``paper+activation``: the paper's structure plus activation dynamics (tau_tensed, tau_relaxed)."""
+    return paper_structure(model, conditions, free, name="paper+activation", activation=True)
+
+
+def paper_kd_structure(model=None, conditions: Sequence[str] = CONDITIONS, free: Sequence[str] | None = None) -> Structure:
+    """``paper+kd``: the paper's structure with the derivative gain K_d fitted."""
+    return paper_structure(model, conditions, free, name="paper+kd", kd=True)

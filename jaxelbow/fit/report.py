@@ -13,7 +13,11 @@ from ..metrics import CoraRating
 from ..elbow.presets import CONDITIONS, PAPER_CORA
 from .optimize import FitResult
 
-__all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warnings", "BOUND_FRACTION"]
+__all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warnings", "BOUND_FRACTION",
+           "SCHEMA_VERSION", "provenance", "file_sha256", "read_truth"]
+
+#: fit.json layout version (docs/formats.md); 2 added intervals, provenance and the truth block
+SCHEMA_VERSION = 2
 
 #: a fitted quantity this close to a bound (share of its bound range) is flagged
 BOUND_FRACTION = 0.01
@@ -59,25 +63,91 @@ def fit_warnings(result: FitResult) -> list[str]:
     return out
 
 
+def provenance(argv=None) -> dict:
+    """Who made a result file and how: versions, the command line, the time (UTC)."""
+    import datetime
+    import platform
+    import shlex
+    import sys
+
+    import jax
+
+    from .. import __version__
+
+    argv = sys.argv if argv is None else argv
+    return {"jaxelbow_version": __version__, "python": platform.python_version(), "jax_version": jax.__version__,
+            "command_line": " ".join(shlex.quote(a) for a in argv),
+            "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+
+
+def file_sha256(path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_truth(responses_path) -> dict | None:
+    """The generating values beside a SYNTHETIC responses file (``jaxelbow synth``'s truth file in
+    the same folder): {condition: {parameter: median over subjects and trials}} in SI, with the
+    generator's activation time constant under "activation_tau" (a mechanism the fitted model
+    lacks); None when there is no truth file."""
+    import csv
+    from pathlib import Path
+
+    from ..synth import TRUTH_FILE
+    from ..elbow.model import FIT_PARAMS
+
+    path = Path(responses_path).parent / TRUTH_FILE
+    if not path.is_file():
+        return None
+    with open(path, newline="") as fh:
+        rows = [r for r in csv.reader(line for line in fh if not line.startswith("#"))]
+    header, body = rows[0], [r for r in rows[1:] if r]
+    cols = {}
+    for name in (*FIT_PARAMS, "activation_tau"):
+        match = [i for i, h in enumerate(header) if h.startswith(f"truth_{name}_")]
+        if len(match) == 1:
+            cols[name] = match[0]
+    ci = header.index("condition")
+    out: dict = {}
+    for c in dict.fromkeys(r[ci] for r in body):
+        sel = [r for r in body if r[ci] == c]
+        out[c] = {n: float(np.median([float(r[i]) for r in sel])) for n, i in cols.items()}
+    return {"file": str(path), "statistic": "median over subjects and trials", "conditions": out}
+
+
 def _cora_dict(r: CoraRating) -> dict:
     return dict(r._asdict())
 
 
-def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivity=None, identifiability=None) -> dict:
+def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivity=None, identifiability=None,
+                   uncertainty=None, truth: Mapping | None = None) -> dict:
     st = result.structure
     FIT_PARAMS, PARAM_UNITS = st.model.fit_params, st.model.param_units
     edge = at_bound(result)
     quantities = {
-        q.name: {"value": result.values[q.name], "paper": q.paper, "unit": q.unit, "free": q.name in st.free,
+        q.name: {"value": result.values[q.name], "paper": q.paper if getattr(q, "published", True) else None,
+                 "start": q.paper, "unit": q.unit, "free": q.name in st.free,
                  "bounds": list(result.bounds.get(q.name, q.bounds)), "at_bound": edge.get(q.name),
                  "description": q.description}
         for q in st.quantities
     }
     structure = {"name": st.name, "quantities": quantities}
-    if st.name == "paper":
+    if st.name.startswith("paper"):
         structure["relaxed_gain_factor"] = result.values.get("relaxed_gain_factor")
         structure["closed_eye_latency_s"] = result.values.get("latency_closed")
+    if uncertainty is not None:
+        for name, q in quantities.items():
+            if name in uncertainty.intervals:
+                q["map"] = uncertainty.map_values[name]
+                q["interval"] = list(uncertainty.intervals[name])
+                q["undetermined"] = name in uncertainty.undetermined
     out = {
+        "schema_version": SCHEMA_VERSION,
         "parameters": {c: {n: getattr(p, n) for n in FIT_PARAMS} for c, p in result.params.items()},
         "parameter_units": {n: PARAM_UNITS[n] for n in FIT_PARAMS},
         "paper_parameters": {c: {n: float(getattr(st.model.preset(c), n)) for n in FIT_PARAMS} for c in result.params},
@@ -96,8 +166,13 @@ def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivit
                       "simulations": result.simulations,
                       "best_surrogate_history": result.history},
         "run_time_s": result.run_time_s,
-        "warnings": fit_warnings(result),
+        "warnings": fit_warnings(result) + (list(uncertainty.warnings) if uncertainty is not None else []),
     }
+    if uncertainty is not None:
+        out["intervals"] = {k: list(v) for k, v in uncertainty.intervals.items()}
+        out["uncertainty"] = uncertainty.to_dict()
+    if truth is not None:
+        out["truth"] = dict(truth)
     if data is not None:
         out["data"] = dict(data)
     if sensitivity is not None:
@@ -131,22 +206,66 @@ def _columns(rows: list[list[str]], align: str, sep: str = "  ") -> list[str]:
     return out
 
 
-def format_table(result: FitResult, *, sensitivity=None, identifiability=None) -> str:
+def _range(iv) -> str:
+    return f"[{iv[0]:.4g}, {iv[1]:.4g}]"
+
+
+def format_table(result: FitResult, *, sensitivity=None, identifiability=None, uncertainty=None,
+                 truth: Mapping | None = None) -> str:
     FIT_PARAMS, PARAM_UNITS = result.structure.model.fit_params, result.structure.model.param_units
     st = result.structure
-    rows = [["quantity", "fitted", "paper", "unit"]]
+    unc = uncertainty
+    boot = unc.bootstrap["intervals"] if unc is not None and unc.bootstrap else None
+    pct = f"{unc.level:.0%}" if unc is not None else ""
+    head = ["quantity", "fitted (CORA)"]
+    if unc is not None:
+        head += ["MAP", f"{pct} Laplace"] + ([f"{pct} subject bootstrap"] if boot else [])
+    rows = [head + ["paper", "unit"]]
     edge = at_bound(result)
     for q in st.quantities:
         mark = "" if q.name in st.free else "  (fixed)"
         if q.name in edge:
             mark = f"  (at the {edge[q.name]} bound)"
-        rows.append([q.name, f"{result.values[q.name]:.4g}", f"{q.paper:.4g}", f"{q.unit}{mark}"])
-    lines = _columns(rows, "lrrl")
+        if unc is not None and q.name in unc.undetermined:
+            mark += "  (not determined)"
+        cells = [q.name, f"{result.values[q.name]:.4g}"]
+        if unc is not None:
+            free = q.name in unc.intervals
+            cells += [f"{unc.map_values[q.name]:.4g}" if free else "-", _range(unc.intervals[q.name]) if free else "-"]
+            if boot:
+                cells.append(_range(boot[q.name]) if free else "-")
+        rows.append(cells + [f"{q.paper:.4g}" if getattr(q, "published", True) else "-", f"{q.unit}{mark}"])
+    lines = _columns(rows, "lr" + ("rr" + ("r" if boot else "") if unc is not None else "") + "rl")
+    if unc is not None:
+        for name, c in unc.combinations.items():
+            lines.append(f"  {name} (a correlated pair, judged as one): {c['value']:.4g}, {pct} {_range(c['interval'])} "
+                         f"{c['unit']}")
+        for name, pr in unc.profiles.items():
+            ends = ["open" if o else "" for o in pr["open"]]
+            lines.append(f"  {name}: profile-likelihood {pct} interval {_range(pr['interval'])}"
+                         + (" (reaches the end of the profiled range: " + ", ".join(
+                             s for s, e in zip(("lower", "upper"), ends) if e) + ")" if any(pr["open"]) else ""))
+        lines.append(f"  MAP and intervals: {unc.to_dict()['likelihood']}; prior uniform on the bounds; "
+                     f"residual lag-1 autocorrelation {max(unc.residual_lag1_autocorrelation.values()):.2f} "
+                     "(near 0 for independent samples)")
     lines.append("")
     rows = [["condition", *FIT_PARAMS]]
     rows += [[c, *(f"{getattr(p, n):.4g}" for n in FIT_PARAMS)] for c, p in result.params.items()]
     rows.append(["(units)", *(PARAM_UNITS[n] for n in FIT_PARAMS)])
     lines += _columns(rows, "l" + "r" * len(FIT_PARAMS))
+    if truth is not None:
+        conds = [c for c in result.params if c in truth["conditions"]]
+        tau = [truth["conditions"][c].get("activation_tau") for c in conds]
+        lines.append("")
+        lines.append("generating values of the SYNTHETIC data (truth file, median over subjects and trials):")
+        rows = [["condition", *FIT_PARAMS]]
+        rows += [[c, *(f"{truth['conditions'][c][n]:.4g}" if n in truth["conditions"][c] else "-" for n in FIT_PARAMS)]
+                 for c in conds]
+        lines += _columns(rows, "l" + "r" * len(FIT_PARAMS))
+        if any(t is not None for t in tau):
+            lines.append("  the generator also lags each torque by muscle activation dynamics (median tau "
+                         + ", ".join(f"{c} {t * 1e3:.0f} ms" for c, t in zip(conds, tau) if t is not None)
+                         + "), which the fitted model lacks: the fitted values need not equal these")
     lines.append("")
     # the paper's CORA is its simulation against its own volunteers: context, not a comparable score
     rows = [["condition", "CORA", "corr.", "phase", "size", "prog.", "ISO18571", "paper, vs its volunteers"]]

@@ -29,6 +29,7 @@ class Quantity:
     unit: str
     conditions: tuple[str, ...]  # the conditions whose parameters it enters
     description: str = ""
+    published: bool = True  # False: not in the source study; ``paper`` is then only the start value
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,143 @@
+"""Model selection: which hypotheses do the data support? (docs/fitting.md#model-selection)
+
+Each candidate structure is fitted twice:
+
+* to all trials: exact CORA and ISO/TS 18571 of the CORA fit, and at the MAP of the likelihood of
+  :mod:`.uncertainty` the Gaussian log-likelihood, AIC = 2k − 2 log L and BIC = k log N − 2 log L,
+  with k the free quantities plus one noise SD per condition and N the raw samples;
+* to trial 1 only, then scored on trial 2, which it has not seen: exact CORA and ISO/TS 18571 of
+  the CORA fit against trial 2's mean, and the mean negative log predictive density per trial-2
+  sample at the trial-1 MAP (with trial 1's noise SDs).
+
+The information criteria assume independent samples; within a trace they are not (see the
+residual autocorrelation), which makes them favour extra parameters. The held-out scores do not
+lean on that assumption, so read them first.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from .optimize import fit
+from .structure import make_structure
+from .uncertainty import laplace, predictive_nll, samples_from_responses
+
+__all__ = ["compare", "CANDIDATES", "format_selection"]
+
+#: default candidates: (label, structure name)
+CANDIDATES = ("paper", "paper+kd", "paper+activation", "free")
+
+
+def _trials(responses, trial: int):
+    from ..dataset import ResponseSet
+
+    kept = {k: v for k, v in responses.items() if k[2] == trial}
+    if not kept:
+        raise InputError(f"{responses.source}: no trial {trial} (held-out scoring fits trial 1 and scores trial 2)")
+    return ResponseSet.from_traces(kept, responses.source)
+
+
+def _scores(result, references, subject, protocol):
+    """Exact CORA and ISO/TS 18571 of ``result``'s fitted response against other ``references``."""
+    from ..reference import iso_score
+    from .optimize import score_exact
+
+    model = result.structure.model
+    conds = result.structure.conditions
+    y = model.simulate_channels(result.structure.params({k: result.values[k] for k in result.structure.free}),
+                                subject, protocol)
+    y = {k: np.asarray(v, np.float64) for k, v in y.items()}
+    cora = {c: float(score_exact(references, c, {k: v[None, j] for k, v in y.items()}).total[0])
+            for j, c in enumerate(conds)}
+    iso = {c: float(iso_score(references[c], {k: v[j] for k, v in y.items()}).overall) for j, c in enumerate(conds)}
+    return cora, iso
+
+
+def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, subject=None, protocol=None,
+            conditions: Sequence[str] | None = None, starts: int = 32, max_steps: int = 300, seed: int = 0,
+            progress: bool = True, report=None) -> list[dict]:
+    """One row per candidate structure (module docstring). ``report(label, stage)`` is called before
+    each fit (a progress line)."""
+    import jax
+
+    from ..reference import references_from_responses
+
+    subject = model.default_subject if subject is None else subject
+    protocol = model.default_protocol if protocol is None else protocol
+    if not candidates:
+        raise InputError("no candidate structures to compare")
+    for name in candidates:
+        make_structure(model, name)  # an unknown name: one line listing the valid ones
+    refs = references_from_responses(responses, protocol, conditions=conditions)
+    conds = tuple(refs)
+    first, second = _trials(responses, 1), _trials(responses, 2)
+    refs1 = references_from_responses(first, protocol, conditions=conds)
+    refs2 = references_from_responses(second, protocol, conditions=conds)
+    samples = samples_from_responses(responses, refs)
+    samples1, samples2 = samples_from_responses(first, refs1), samples_from_responses(second, refs2)
+    rows = []
+    for name in candidates:
+        st = make_structure(model, name, conds)
+        if report:
+            report(name, "all trials")
+        r = fit(refs, st, subject=subject, protocol=protocol, starts=starts, max_steps=max_steps, seed=seed,
+                progress=progress)
+        u = laplace(r, samples, subject=subject, protocol=protocol)
+        n = sum(u.n_samples.values())
+        k = len(st.free) + len(conds)
+        loglik = -sum(u.n_samples[c] / 2 * (math.log(2 * math.pi * u.noise_sd[c] ** 2) + 1) for c in conds)
+        if report:
+            report(name, "trial 1 (held out: trial 2)")
+        r1 = fit(refs1, st, subject=subject, protocol=protocol, starts=starts, max_steps=max_steps, seed=seed,
+                 progress=progress)
+        u1 = laplace(r1, samples1, subject=subject, protocol=protocol)
+        with jax.enable_x64(True):
+            cora2, iso2 = _scores(r1, refs2, subject, protocol)
+        nlpd = predictive_nll(r1, u1.map_values, samples2, u1.noise_sd, subject=subject, protocol=protocol)
+        rows.append({
+            "structure": name, "free": len(st.free), "parameters": k, "samples": n,
+            "cora": float(np.mean([r.scores[c]["cora"].total for c in conds])),
+            "iso18571": float(np.mean([r.scores[c]["iso18571"].overall for c in conds])),
+            "log_likelihood": loglik, "aic": 2 * k - 2 * loglik, "bic": k * math.log(n) - 2 * loglik,
+            "heldout_cora": float(np.mean(list(cora2.values()))), "heldout_iso18571": float(np.mean(list(iso2.values()))),
+            "heldout_nlpd": float(np.mean([nlpd[c] for c in conds])),
+            "heldout_per_condition": {c: {"cora": cora2[c], "iso18571": iso2[c], "nlpd": nlpd[c]} for c in conds},
+            "converged": {"all": r.stopped == "converged", "trial1": r1.stopped == "converged"},
+            "undetermined": list(u.undetermined),
+            "residual_lag1_autocorrelation": max(u.residual_lag1_autocorrelation.values()),
+            "values": r.values, "map": u.map_values,
+        })
+    best_aic = min(row["aic"] for row in rows)
+    best_bic = min(row["bic"] for row in rows)
+    for row in rows:
+        row["delta_aic"] = row["aic"] - best_aic
+        row["delta_bic"] = row["bic"] - best_bic
+    return rows
+
+
+def format_selection(rows: list[dict]) -> str:
+    from .report import _columns
+
+    head = ["structure", "free", "CORA", "ISO18571", "log L", "ΔAIC", "ΔBIC", "held-out CORA", "held-out ISO",
+            "held-out NLPD"]
+    body = [[r["structure"], str(r["free"]), f"{r['cora']:.3f}", f"{r['iso18571']:.3f}", f"{r['log_likelihood']:.1f}",
+             f"{r['delta_aic']:.1f}", f"{r['delta_bic']:.1f}", f"{r['heldout_cora']:.3f}",
+             f"{r['heldout_iso18571']:.3f}", f"{r['heldout_nlpd']:.3f}"] for r in rows]
+    lines = _columns([head, *body], "lrrrrrrrrr")
+    lines.append("")
+    lines.append("CORA, ISO18571: mean over conditions of the CORA fit to all trials; log L, AIC, BIC at the MAP "
+                 "(independent Gaussian samples)")
+    lines.append("held-out: fitted to trial 1, scored on trial 2 (CORA and ISO/TS 18571 against trial 2's mean; "
+                 "NLPD: mean negative log predictive density per trial-2 sample [nats], lower is better)")
+    worst = max(r["residual_lag1_autocorrelation"] for r in rows)
+    if worst > 0.5:
+        lines.append(f"residual lag-1 autocorrelation up to {worst:.2f}: the samples are not independent, so AIC and "
+                     "BIC favour extra parameters; read the held-out columns first")
+    unconverged = [r["structure"] for r in rows if not all(r["converged"].values())]
+    if unconverged:
+        lines.append("did not converge within the steps (read as unconverged): " + ", ".join(unconverged))
+    return "\n".join(lines)

@@ -1,0 +1,433 @@
+"""How sure a fitted number is: Laplace intervals, profile likelihoods and a subject bootstrap
+(docs/fitting.md).
+
+The CORA fit (:mod:`.optimize`) finds the parameters that score best; CORA is not a likelihood,
+so the intervals come from a stated statistical model of the raw test samples:
+
+* **Likelihood.** Every recorded sample of every trial inside a condition's scoring window
+  (the video frames as digitised, not the 1 ms grid, which would count each frame ~33 times)
+  is the simulated response, linearly interpolated at the sample's time, plus independent
+  Gaussian noise with one standard deviation σ_c per condition. σ_c is estimated (profiled:
+  σ_c² = RSS_c / N_c), so −log L = Σ_c N_c/2 · log(RSS_c / N_c) + const.
+* **Prior.** Uniform on each free quantity's bound box in the coordinates the fit searches
+  (log scale for a positive lower bound, linear for a lower bound of 0): in the unconstrained
+  coordinate u of :mod:`.transforms` that is the logistic density σ(u)(1 − σ(u)).
+* **MAP.** Levenberg–Marquardt on −log posterior from the CORA optimum, in u.
+* **Laplace.** The posterior in u is approximated by a Normal at the MAP with precision
+  H = Σ_c JᵀJ / σ_c² + 2σ(u)(1 − σ(u)) (Gauss–Newton/Fisher for the likelihood: first
+  derivatives only, positive semi-definite; exact for the prior). The 2.5/97.5 % points of that
+  Normal in u, mapped back through the bounds, are the intervals: asymmetric in physical units,
+  always inside the bounds. A quantity whose interval spans more than half its bound range (in
+  the search coordinate) is reported as not determined by the data.
+* **Correlated pairs** (|posterior correlation| > 0.95, the threshold of :mod:`.analysis`): each
+  member gets a profile likelihood (the others re-optimised on a grid; interval where
+  2Δ(−log posterior) ≤ χ²₁(level)), and a pair with one unit gets the interval of its sum (e.g.
+  passive stiffness + proportional gain, which a perturbation without latency cannot tell apart).
+
+The samples of one trace are not independent when the data come from several people: a trace
+departs from the mean response as a whole (the subject's own parameters), not frame by frame.
+The lag-1 autocorrelation of the residuals within traces is reported, and a high one is a
+warning that the Laplace intervals are too narrow. The **subject bootstrap** (``bootstrap=B``)
+answers it with what the data can say: B resamples of the subjects with replacement (each
+subject's trials in every condition kept together), the MAP refitted on each, percentile
+intervals. With few subjects (the paper had 5) it is coarse, but it measures the spread that
+comes from the choice of people, which the sample-level likelihood cannot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..errors import InputError
+from .optimize import FitResult
+from .transforms import to_bounded, to_unconstrained
+
+__all__ = ["Samples", "samples_from_responses", "laplace", "predictive_nll", "Uncertainty", "LEVEL", "CORRELATED"]
+
+LEVEL = 0.95
+#: |posterior correlation| above which a pair is treated as one combination
+CORRELATED = 0.95
+#: an interval wider than this share of its bound range (search coordinate): not determined
+UNDETERMINED_SHARE = 0.5
+#: lag-1 residual autocorrelation above which the Laplace intervals are flagged as too narrow
+AUTOCORRELATED = 0.5
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Raw test samples per condition: {condition: (channel, time [s], value [SI], trace, subject)}."""
+
+    data: Mapping[str, tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+    source: str = "<memory>"
+
+
+def samples_from_responses(responses, references: Mapping, *, channel: str = "hand_y") -> Samples:
+    """The samples of ``responses`` (a :class:`jaxelbow.dataset.ResponseSet`) inside each
+    reference's scoring window, as recorded (no resampling)."""
+    out = {}
+    for c, ref in references.items():
+        t0, t1 = float(ref.time[0]), float(ref.time[-1])
+        parts = []
+        for i, ((s, cc, _), (t, y)) in enumerate((k, v) for k, v in responses.items() if k[1] == c):
+            keep = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+            n = int(keep.sum())
+            parts.append((t[keep], y[keep], np.full(n, i), np.full(n, s)))
+        t, y, trace, subj = (np.concatenate([p[k] for p in parts]) if parts else np.zeros(0) for k in range(4))
+        if t.size < 3:
+            raise InputError(f"{responses.source}: condition {c} has {t.size} samples inside its scoring window "
+                             f"[{t0:.4g}, {t1:.4g}] s; intervals need at least 3")
+        out[c] = (channel, t, y, trace.astype(int), subj.astype(int))
+    return Samples(out, str(responses.source))
+
+
+@dataclass
+class Uncertainty:
+    level: float
+    map_values: dict[str, float]
+    intervals: dict[str, tuple[float, float]]
+    sd_unconstrained: dict[str, float]
+    undetermined: list[str]
+    correlated: list[dict]  # {"a", "b", "correlation"}
+    combinations: dict[str, dict]  # "a+b" -> {"value", "interval", "unit"}
+    profiles: dict[str, dict]  # name -> {"grid", "delta_2nll", "interval", "open"}
+    noise_sd: dict[str, float]  # per condition [SI of the channel]
+    n_samples: dict[str, int]
+    residual_lag1_autocorrelation: dict[str, float]
+    map_iterations: int
+    map_converged: bool
+    log_posterior_gain: float  # −log posterior at the CORA optimum minus at the MAP (>= 0)
+    bootstrap: dict | None = None  # {"resamples", "subjects", "intervals", "failed"}
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {
+            "method": "laplace",
+            "level": self.level,
+            "likelihood": "Gaussian, independent samples as recorded, one noise SD per condition (estimated)",
+            "prior": "uniform on the bounds in the fit's search coordinates (log scale for positive lower bounds)",
+            "map": self.map_values,
+            "intervals": {k: list(v) for k, v in self.intervals.items()},
+            "sd_unconstrained": self.sd_unconstrained,
+            "undetermined": self.undetermined,
+            "correlated": self.correlated,
+            "combinations": {k: {**v, "interval": list(v["interval"])} for k, v in self.combinations.items()},
+            "profiles": self.profiles,
+            "noise_sd": self.noise_sd,
+            "n_samples": self.n_samples,
+            "residual_lag1_autocorrelation": self.residual_lag1_autocorrelation,
+            "map_iterations": self.map_iterations,
+            "map_converged": self.map_converged,
+            "log_posterior_gain_over_cora_optimum": self.log_posterior_gain,
+            "subject_bootstrap": self.bootstrap,
+            "warnings": self.warnings,
+        }
+
+
+def _lag1(r: np.ndarray, trace: np.ndarray, t: np.ndarray) -> float:
+    """Lag-1 autocorrelation of residuals about each trace's own mean, pooled over traces."""
+    num = den = 0.0
+    for i in np.unique(trace):
+        sel = trace == i
+        x = r[sel][np.argsort(t[sel])]
+        x = x - x.mean()
+        num += float(np.sum(x[1:] * x[:-1]))
+        den += float(np.sum(x * x))
+    return num / den if den > 0 else float("nan")
+
+
+class _Problem:
+    """−log posterior of the free quantities in the unconstrained coordinate u (module docstring),
+    with optional per-sample weights (the bootstrap's subject counts)."""
+
+    def __init__(self, result: FitResult, samples: Samples, subject, protocol):
+        st = result.structure
+        self.free = [q.name for q in st.free_quantities]
+        self.bounds = [tuple(map(float, result.bounds[n])) for n in self.free]
+        fixed = {k: v for k, v in result.values.items() if k not in self.free}
+        self.conds = st.conditions
+        missing = [c for c in self.conds if c not in samples.data]
+        if missing:
+            raise InputError(f"{samples.source}: no raw samples for condition {missing[0]!r}")
+        self.segments, ts, ys, subj = [], [], [], []
+        start = 0
+        for c in self.conds:
+            _, t, y, _, s = samples.data[c]
+            self.segments.append((start, start + t.size))
+            start += t.size
+            ts.append(t)
+            ys.append(y)
+            subj.append(s)
+        self.subject_of = np.concatenate(subj)
+        self.weights = np.ones(start)
+        grid = np.arange(protocol.n_outputs) * protocol.output_dt
+        conds, seg, free, bounds, model = self.conds, self.segments, self.free, self.bounds, st.model
+        chan = {c: samples.data[c][0] for c in conds}
+        t_all, y_all = np.concatenate(ts), np.concatenate(ys)
+
+        def residual(u):
+            vals = dict(fixed, **{k: to_bounded(u[..., i], *bounds[i]) for i, k in enumerate(free)})
+            y = model.simulate_channels(st.params(vals), subject, protocol)
+            parts = [jnp.interp(jnp.asarray(t_all[a:b]), jnp.asarray(grid), y[chan[c]][..., j, :])
+                     for j, (c, (a, b)) in enumerate(zip(conds, seg))]
+            return jnp.concatenate(parts, axis=-1) - jnp.asarray(y_all)
+
+        self.residual = jax.jit(residual)
+        self.res_jac = jax.jit(lambda u: (residual(u), jax.jacfwd(residual)(u)))
+        self.res_jac_batch = jax.jit(jax.vmap(lambda u: (residual(u), jax.jacfwd(residual)(u))))
+
+    def _per_condition(self, x):  # (..., N) -> (..., n_conditions)
+        return np.stack([np.sum(x[..., a:b], axis=-1) for a, b in self.segments], axis=-1)
+
+    def objective(self, u, r):
+        """−log posterior (up to a constant) at u (..., n) with residuals r (..., N)."""
+        n = self._per_condition(np.broadcast_to(self.weights, r.shape))
+        rss = np.maximum(self._per_condition(self.weights * r * r), 1e-300)
+        nll = np.sum(n / 2 * np.log(rss / n), axis=-1)
+        prior = np.sum(np.logaddexp(0, u) + np.logaddexp(0, -u), axis=-1)  # −log σ(u) − log(1−σ(u))
+        return nll + prior
+
+    def normal_equations(self, u, r, J):
+        """Gradient and Gauss–Newton precision of the objective at u (single point or batch)."""
+        w = np.broadcast_to(self.weights, r.shape)
+        n = self._per_condition(w)
+        rss = np.maximum(self._per_condition(w * r * r), 1e-300)
+        inv_var = n / rss  # 1/σ_c²
+        ws = w * np.concatenate([np.repeat(inv_var[..., k:k + 1], b - a, axis=-1)
+                                 for k, (a, b) in enumerate(self.segments)], axis=-1)
+        s = 1 / (1 + np.exp(-u))
+        g = np.einsum("...i,...ij->...j", ws * r, J) + (2 * s - 1)
+        H = np.einsum("...i,...ij,...ik->...jk", ws, J, J)
+        H = H + np.einsum("...j,jk->...jk", 2 * s * (1 - s), np.eye(u.shape[-1]))
+        return g, H
+
+
+def _lm(prob: _Problem, u0: np.ndarray, *, mask: np.ndarray | None = None, max_iter: int = 60, batch: bool = False):
+    """Levenberg–Marquardt on the objective from u0 ((n,), or (B, n) with ``batch``); coordinates
+    where ``mask`` is False stay fixed. Returns u, objective, iterations, converged, r, J."""
+    u = np.array(u0, dtype=float)
+    if not batch:
+        u = u[None]
+    B, n = u.shape
+    mask = np.ones(n, bool) if mask is None else np.asarray(mask, bool)
+    f = prob.res_jac_batch if batch else (lambda x: tuple(a[None] for a in prob.res_jac(x[0])))
+
+    def evaluate(x):
+        r, J = (np.array(a) for a in f(jnp.asarray(x)))
+        return r, J, prob.objective(x, r)
+
+    r, J, F = evaluate(u)
+    lam = np.full(B, 1e-3)
+    done = np.zeros(B, bool)
+    it = 0
+    for it in range(1, max_iter + 1):
+        g, H = prob.normal_equations(u, r, J)
+        g = np.where(mask, g, 0.0)
+        H = np.where(mask[:, None] & mask[None, :], H, np.eye(n))
+        step = np.zeros_like(u)
+        for b in np.flatnonzero(~done):
+            # converged when the Newton decrement (the predicted gain) is below 1e-6 in log posterior
+            if g[b] @ np.linalg.solve(H[b], g[b]) < 2e-6:
+                done[b] = True
+                continue
+            step[b] = -np.linalg.solve(H[b] + lam[b] * np.diag(np.diag(H[b])), g[b])
+        if done.all():
+            break
+        step = np.clip(step, -2.0, 2.0)  # u is a logit: 2 units move a value a long way
+        cand = u + step
+        rc, Jc, Fc = evaluate(cand)
+        better = (Fc < F) & ~done & np.isfinite(Fc)
+        u[better], r[better], J[better], F[better] = cand[better], rc[better], Jc[better], Fc[better]
+        lam = np.where(better, np.maximum(lam / 3, 1e-9), np.minimum(lam * 4, 1e9))
+        stuck = lam >= 1e9  # no step along the gradient lowers the objective: a kink or noise floor
+        done |= stuck
+    g, H = prob.normal_equations(u, r, J)
+    g = np.where(mask, g, 0.0)
+    H = np.where(mask[:, None] & mask[None, :], H, np.eye(n))
+    converged = np.array([g[b] @ np.linalg.solve(H[b], g[b]) < 2e-4 for b in range(B)])
+    if batch:
+        return u, F, it, converged, r, J
+    return u[0], float(F[0]), it, bool(converged[0]), r[0], J[0]
+
+
+def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None, level: float = LEVEL,
+            profile_points: int = 17, bootstrap: int = 0, seed: int = 0) -> Uncertainty:
+    """Intervals for the free quantities of ``result`` from the raw ``samples`` its references were
+    built from (module docstring): Laplace at the MAP of the stated likelihood and prior, profile
+    likelihoods for each member of a correlated pair, and with ``bootstrap`` > 0 that many subject
+    resamples (``seed``)."""
+    if not (isinstance(level, float) and 0 < level < 1):
+        raise InputError(f"level={level!r} must lie between 0 and 1")
+    if not (isinstance(bootstrap, int) and bootstrap >= 0):
+        raise InputError(f"bootstrap={bootstrap!r} must be an integer >= 0")
+    model = result.structure.model
+    subject = model.default_subject if subject is None else subject
+    protocol = model.default_protocol if protocol is None else protocol
+    from scipy.stats import chi2 as _chi2, norm
+
+    z = float(norm.ppf((1 + level) / 2))
+    chi2 = float(_chi2.ppf(level, 1))
+    with jax.enable_x64(True):
+        prob = _Problem(result, samples, subject, protocol)
+        free, bounds = prob.free, prob.bounds
+        u0 = np.array([to_unconstrained(np.clip(result.values[k], *_inside(*b)), *b) for k, b in zip(free, bounds)])
+        F0 = float(prob.objective(u0, np.asarray(prob.residual(jnp.asarray(u0)))))
+        u, F, iters, converged, r, J = _lm(prob, u0)
+        _, H = prob.normal_equations(u, r, J)
+        cov = _inverse(H)
+        sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+
+        def value(x, i):
+            return float(to_bounded(jnp.asarray(x, jnp.float64), *bounds[i]))
+
+        map_values = {k: value(u[i], i) for i, k in enumerate(free)}
+        intervals = {k: (value(u[i] - z * sd[i], i), value(u[i] + z * sd[i], i)) for i, k in enumerate(free)}
+        undetermined = [k for i, k in enumerate(free) if _share(intervals[k], bounds[i]) > UNDETERMINED_SHARE]
+        d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
+        corr = cov / np.outer(d, d)
+        pairs = [{"a": free[i], "b": free[j], "correlation": float(corr[i, j])}
+                 for i in range(len(free)) for j in range(i + 1, len(free)) if abs(corr[i, j]) > CORRELATED]
+        units = {q.name: q.unit for q in result.structure.quantities}
+        combos = {}
+        for p in pairs:
+            if units[p["a"]] != units[p["b"]]:
+                continue
+            grad = np.zeros(len(free))  # delta method for the sum of the two physical values
+            for name in (p["a"], p["b"]):
+                i = free.index(name)
+                grad[i] = float(jax.grad(lambda x, i=i: to_bounded(x, *bounds[i]))(jnp.asarray(u[i], jnp.float64)))
+            val = map_values[p["a"]] + map_values[p["b"]]
+            s = math.sqrt(max(float(grad @ cov @ grad), 0.0))
+            lo = max(val - z * s, sum(bounds[free.index(n)][0] for n in (p["a"], p["b"])))
+            combos[f"{p['a']}+{p['b']}"] = {"value": val, "interval": (lo, val + z * s), "unit": units[p["a"]]}
+        profiles = {name: _profile(prob, u, F, free.index(name), sd, profile_points, chi2, bounds)
+                    for name in sorted({p[k] for p in pairs for k in ("a", "b")}, key=free.index)}
+        noise_sd = {c: float(math.sqrt(np.mean(r[a:b] ** 2))) for c, (a, b) in zip(prob.conds, prob.segments)}
+        lag1 = {c: _lag1(r[a:b], samples.data[c][3], samples.data[c][1]) for c, (a, b) in zip(prob.conds, prob.segments)}
+        boot = _bootstrap(prob, u, bootstrap, seed, level, value) if bootstrap else None
+    warns = []
+    if not converged:
+        warns.append(f"the MAP search stopped after {iters} iterations without converging; the intervals are approximate")
+    if undetermined:
+        warns.append(f"not determined by the data ({level:.0%} interval over half the bound range): " + ", ".join(undetermined))
+    worst = max(lag1.values())
+    if worst > AUTOCORRELATED:
+        warns.append(f"residuals are autocorrelated within traces (lag-1 up to {worst:.2f}): the samples are not "
+                     "independent, so the Laplace intervals are too narrow"
+                     + ("; see the subject bootstrap" if boot else "; a subject bootstrap (--bootstrap N) measures "
+                        "the spread from the choice of people"))
+    if boot and boot["failed"]:
+        warns.append(f"{boot['failed']} of {boot['resamples']} bootstrap refits did not converge (kept)")
+    return Uncertainty(
+        level=level, map_values=map_values, intervals=intervals,
+        sd_unconstrained={k: float(sd[i]) for i, k in enumerate(free)}, undetermined=undetermined,
+        correlated=pairs, combinations=combos, profiles=profiles, noise_sd=noise_sd,
+        n_samples={c: int(b - a) for c, (a, b) in zip(prob.conds, prob.segments)},
+        residual_lag1_autocorrelation=lag1, map_iterations=iters, map_converged=converged,
+        log_posterior_gain=float(F0 - F), bootstrap=boot, warnings=warns)
+
+
+def _bootstrap(prob: _Problem, u_map, n, seed, level, value):
+    """Percentile intervals of the MAP over ``n`` resamples of the subjects (with replacement)."""
+    subjects = np.unique(prob.subject_of)
+    if subjects.size < 2:
+        raise InputError(f"a subject bootstrap needs at least 2 subjects (the data have {subjects.size})")
+    rng = np.random.default_rng(seed)
+    counts = np.stack([np.bincount(rng.integers(0, subjects.size, subjects.size), minlength=subjects.size)
+                       for _ in range(n)])  # (n, n_subjects)
+    index = np.searchsorted(subjects, prob.subject_of)
+    weights = counts[:, index].astype(float)  # (n, N)
+    # a resample that drops every sample of a condition cannot happen (each subject has all of them),
+    # but a condition some subjects lack could be emptied: keep such resamples out
+    ok = np.all(prob._per_condition(weights) > 0, axis=1)
+    weights = weights[ok]
+    base = prob.weights
+    prob.weights = weights
+    try:
+        ub, _, _, conv, _, _ = _lm(prob, np.repeat(u_map[None], len(weights), axis=0), batch=True, max_iter=100)
+    finally:
+        prob.weights = base
+    q = [(1 - level) / 2 * 100, (1 + level) / 2 * 100]
+    return {
+        "resamples": int(len(weights)), "subjects": int(subjects.size), "seed": int(seed),
+        "intervals": {k: [value(x, i) for x in np.percentile(ub[:, i], q)] for i, k in enumerate(prob.free)},
+        "failed": int((~conv).sum()),
+    }
+
+
+def _profile(prob: _Problem, u_map, F_map, i, sd, points, chi2, bounds):
+    """Profile of −log posterior along coordinate i (the others re-optimised), and its interval."""
+    span = 4.0 * max(sd[i], 0.05)
+    grid = u_map[i] + np.linspace(-span, span, points)
+    start = np.repeat(u_map[None], points, axis=0)
+    start[:, i] = grid
+    mask = np.ones(u_map.size, bool)
+    mask[i] = False
+    _, F, *_ = _lm(prob, start, mask=mask, batch=True, max_iter=40)
+    delta = 2 * (np.asarray(F) - F_map)
+    lo = _crossing(grid, delta, chi2, side=-1, centre=points // 2)
+    hi = _crossing(grid, delta, chi2, side=+1, centre=points // 2)
+
+    def val(x):
+        return float(to_bounded(jnp.asarray(x, jnp.float64), *bounds[i]))
+
+    return {"grid": [val(x) for x in grid], "delta_2nll": [float(x) for x in delta],
+            "interval": [val(lo[0]), val(hi[0])], "open": [lo[1], hi[1]]}
+
+
+def _crossing(grid, delta, level, side, centre):
+    """The grid coordinate where delta first rises through ``level`` going from the centre to one
+    side (linear interpolation); (end of grid, True) when it never does."""
+    idx = range(centre, len(grid)) if side > 0 else range(centre, -1, -1)
+    prev = None
+    for k in idx:
+        if prev is not None and delta[k] >= level > delta[prev]:
+            f = (level - delta[prev]) / (delta[k] - delta[prev])
+            return float(grid[prev] + f * (grid[k] - grid[prev])), False
+        prev = k
+    return float(grid[prev]), True
+
+
+def _share(interval, b):
+    lo, hi = b
+    a, c = interval
+    if lo > 0:
+        return (math.log(c) - math.log(a)) / (math.log(hi) - math.log(lo))
+    return (c - a) / (hi - lo)
+
+
+def _inside(lo, hi, frac=1e-6):
+    if lo > 0:
+        r = math.log(hi / lo)
+        return lo * math.exp(frac * r), hi * math.exp(-frac * r)
+    return lo + frac * (hi - lo), hi - frac * (hi - lo)
+
+
+def _inverse(H):
+    w, V = np.linalg.eigh((H + H.T) / 2)
+    w = np.maximum(w, 1e-12 * max(w.max(), 1e-300))
+    return (V / w) @ V.T
+
+
+def predictive_nll(result: FitResult, values: Mapping[str, float], samples: Samples, noise_sd: Mapping[str, float], *,
+                   subject=None, protocol=None) -> dict[str, float]:
+    """Mean negative log predictive density per sample, {condition: nats}, of ``samples`` (e.g.
+    held-out trials) under the likelihood of the module docstring at the free ``values`` of
+    ``result``'s structure with the given noise SDs (e.g. from the fit on the other trials)."""
+    model = result.structure.model
+    subject = model.default_subject if subject is None else subject
+    protocol = model.default_protocol if protocol is None else protocol
+    with jax.enable_x64(True):
+        prob = _Problem(result, samples, subject, protocol)
+        u = np.array([to_unconstrained(np.clip(values[k], *_inside(*b)), *b) for k, b in zip(prob.free, prob.bounds)])
+        r = np.asarray(prob.residual(jnp.asarray(u)))
+    out = {}
+    for c, (a, b) in zip(prob.conds, prob.segments):
+        s2 = float(noise_sd[c]) ** 2
+        out[c] = float(np.mean(0.5 * math.log(2 * math.pi * s2) + r[a:b] ** 2 / (2 * s2)))
+    return out
