@@ -136,7 +136,7 @@ def test_fit_command_line(tmp_path, capsys):
     assert len(err) == 1 and "at least 2 subjects" in err[0]
     assert not (tmp_path / "o2" / "fit.json").exists()
     for args, msg in ((["--level", "1.2"], "--level 1.2 must lie between 0 and 1"),
-                      (["--bootstrap", "-3"], "--bootstrap -3 must be >= 0"),
+                      (["--bootstrap", "-3"], "--bootstrap -3 must be from 0 to 2000"),
                       (["--bootstrap", "5", "--intervals", "none"], "--bootstrap 5 needs --intervals laplace")):
         assert main(["fit", "--data", str(tmp_path), "--out", str(tmp_path / "o3"), *args]) == 2
         err = capsys.readouterr().err.strip().splitlines()

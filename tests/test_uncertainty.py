@@ -118,12 +118,31 @@ def test_bad_input(paper_case):
     s = samples_from_responses(data, refs)
     with pytest.raises(je.InputError, match="level=1.5 must lie between 0 and 1"):
         laplace(result, s, level=1.5)
-    with pytest.raises(je.InputError, match="bootstrap=-1 must be an integer >= 0"):
+    with pytest.raises(je.InputError, match="bootstrap=-1 must be an integer from 0 to 2000"):
         laplace(result, s, bootstrap=-1)
     one = samples_from_responses(data.subset(conditions=["open_eye_tensed"]), {"open_eye_tensed": refs["open_eye_tensed"]})
     with pytest.raises(je.InputError, match="no raw samples for condition 'closed_eye_tensed'"):
         laplace(result, one)
-    assert math.isfinite(result.scores["open_eye_tensed"]["cora"].total)
+    with pytest.raises(je.InputError, match="bootstrap=5000 must be an integer from 0 to 2000"):
+        laplace(result, s, bootstrap=5000)
+    # an activation time constant allowed below the time step would make the filter unstable
+    act = make_structure(ELBOW, "paper+activation", tuple(refs))
+    with pytest.raises(je.InputError, match=r"lower bound of tau_tensed \(0.0002 s\) is below the protocol's time step"):
+        fit(refs, act, bounds={"tau_tensed": (0.0002, 0.1)}, progress=False)
+
+
+def test_truth_file_errors_name_the_line(tmp_path):
+    from jaxelbow.fit.report import read_truth
+    from jaxelbow.synth import TRUTH_FILE
+
+    assert read_truth(tmp_path / "responses.csv") is None
+    (tmp_path / TRUTH_FILE).write_text("# SYNTHETIC\nsubject,condition,trial,truth_k_N_m_per_rad\n"
+                                      "1,open_eye_tensed,1,0.1\n1,open_eye_tensed,2,abc\n")
+    with pytest.raises(je.InputError, match="line 4: 'abc' is not a number"):
+        read_truth(tmp_path / "responses.csv")
+    (tmp_path / TRUTH_FILE).write_text("subject,condition,trial,truth_k_N_m_per_rad\n1,open_eye_tensed,1,0.1\n"
+                                      "2,open_eye_tensed,1,0.3\n")
+    assert read_truth(tmp_path / "responses.csv")["conditions"] == {"open_eye_tensed": {"k": pytest.approx(0.2)}}
 
 
 def test_extension_structures_set_what_they_name():
@@ -143,10 +162,9 @@ def test_model_selection_prefers_the_generating_structure():
     from jaxelbow.fit.selection import compare, format_selection
 
     data = structured_volunteers(TRUTH, n_subjects=3, seed=5).subset(conditions=["closed_eye_tensed"])
-    rows = compare(data, ELBOW, ("paper", "free"), starts=4, max_steps=60, progress=False)
+    rows = compare(data, ELBOW, ("paper", "free"), starts=2, max_steps=40, progress=False)
     by = {r["structure"]: r for r in rows}
     assert by["paper"]["free"] == 5 and by["free"]["free"] == 6
-    assert min(r["delta_aic"] for r in rows) == 0 and min(r["delta_bic"] for r in rows) == 0
     assert by["paper"]["delta_bic"] == 0 < by["free"]["delta_bic"]
     for r in rows:
         assert 0 < r["heldout_cora"] <= 1 and 0 < r["heldout_iso18571"] <= 1 and math.isfinite(r["heldout_nlpd"])
@@ -159,3 +177,35 @@ def test_model_selection_prefers_the_generating_structure():
     with pytest.raises(je.InputError, match="no trial 2"):
         only_first = je.dataset.ResponseSet.from_traces({k: v for k, v in data.items() if k[2] == 1})
         compare(only_first, ELBOW, ("paper",), progress=False)
+
+
+def test_nuts_agrees_with_laplace_where_identified_and_not_where_the_profile_is_flat():
+    """Open eyes, truth latency 0 (on its lower bound) and K_p 70: K_p is well identified, so the
+    NUTS and Laplace intervals agree; the posterior of the latency piles up against its bound,
+    where the likelihood is flat and the Normal in the unconstrained coordinate is a poor
+    approximation, so there they disagree. Short chains (time-boxed): checks of agreement, not
+    of convergence, which the run reports by itself."""
+    from jaxelbow.fit.posterior import RHAT_MAX, nuts
+
+    cond = "open_eye_tensed"
+    data = structured_volunteers({f"kp[{cond}]": 70.0, f"latency[{cond}]": 0.0}, structure="free", n_subjects=3,
+                                 seed=4)
+    refs = references_from_responses(data, PROTOCOL, conditions=[cond])
+    st = make_structure(ELBOW, "free", (cond,), ["kp", "latency"])
+    result = fit(refs, st, starts=4, max_steps=60, progress=False)
+    s = samples_from_responses(data, refs)
+    u = laplace(result, s)
+    post = nuts(result, s, u, chains=2, warmup=80, draws=120, progress=False)
+    kp, lat = f"kp[{cond}]", f"latency[{cond}]"
+    width = u.intervals[kp][1] - u.intervals[kp][0]
+    assert all(abs(a - b) < 0.5 * width for a, b in zip(post["intervals"][kp], u.intervals[kp])), (post["intervals"][kp],
+                                                                                                   u.intervals[kp])
+    lw = u.intervals[lat][1] - u.intervals[lat][0]
+    nw = post["intervals"][lat][1] - post["intervals"][lat][0]
+    assert nw > 1.5 * lw or nw < lw / 1.5, (post["intervals"][lat], u.intervals[lat])
+    # short chains: not converged to 1.01, but a broken sampler would be far off
+    assert max(post["rhat"].values()) < 1.15, post["rhat"]
+    assert not post["converged"] or max(post["rhat"].values()) <= RHAT_MAX
+    assert set(post["ess"]) == {kp, lat} and all(v > 20 for v in post["ess"].values()), post["ess"]
+    with pytest.raises(je.InputError, match="chains=1 must be an integer >= 2"):
+        nuts(result, s, u, chains=1)

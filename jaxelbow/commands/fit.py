@@ -48,6 +48,12 @@ def register(sub) -> None:
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
                    help="also N subject-bootstrap refits of the MAP (percentile intervals; default 0: none)")
     p.add_argument("--level", type=float, default=0.95, help="interval probability (default 0.95)")
+    p.add_argument("--posterior", action="store_true",
+                   help="also sample the full posterior by NUTS (blackjax; minutes: docs/fitting.md), with R-hat and "
+                   "effective sample sizes")
+    p.add_argument("--chains", type=int, default=4, help="NUTS chains (default 4)")
+    p.add_argument("--warmup", type=int, default=300, help="NUTS warm-up steps per chain (default 300)")
+    p.add_argument("--draws", type=int, default=500, help="NUTS draws per chain (default 500)")
     p.add_argument("--out", help="output directory for fit.json and fit.png (default ./fit_results; never inside "
                    "the data folder or the shipped package data unless named here)")
     p.add_argument("--no-plot", action="store_true", help="do not write the figure")
@@ -82,10 +88,17 @@ def run(args: argparse.Namespace) -> int:
         check_output_path(out_dir / "fit.png", "--out")
     if not (0 < args.level < 1):
         raise InputError(f"--level {args.level!r} must lie between 0 and 1")
-    if args.bootstrap < 0:
-        raise InputError(f"--bootstrap {args.bootstrap!r} must be >= 0")
+    from ..fit.uncertainty import MAX_BOOTSTRAP
+
+    if not 0 <= args.bootstrap <= MAX_BOOTSTRAP:
+        raise InputError(f"--bootstrap {args.bootstrap!r} must be from 0 to {MAX_BOOTSTRAP}")
     if args.bootstrap and args.intervals == "none":
         raise InputError(f"--bootstrap {args.bootstrap} needs --intervals laplace")
+    if args.posterior and args.intervals == "none":
+        raise InputError("--posterior needs --intervals laplace (the sampler starts from the MAP)")
+    for name, v, lo in (("--chains", args.chains, 2), ("--warmup", args.warmup, 10), ("--draws", args.draws, 10)):
+        if v < lo:
+            raise InputError(f"{name} {v!r} must be >= {lo}")
     from ..dataset import find_responses, is_synthetic, read_responses
     from ..elbow.model import ELBOW
     from ..elbow.presets import PAPER_CORA
@@ -98,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     src = find_responses(args.data or default_dataset())
     synthetic = is_synthetic(src)
     responses = read_responses(src)
+    truth = read_truth(src) if synthetic else None  # read (and checked) before any work
     conditions = None if not args.conditions else [c.strip() for c in args.conditions.split(",") if c.strip()]
     for c in conditions or ():
         ELBOW.preset(c)  # an unknown name: one line listing the valid ones
@@ -120,6 +134,13 @@ def run(args: argparse.Namespace) -> int:
 
         unc = laplace(result, samples_from_responses(responses, targets), subject=subject, protocol=protocol,
                       level=args.level, bootstrap=args.bootstrap, seed=args.seed)
+    post = None
+    if args.posterior:
+        from ..fit.posterior import nuts
+
+        post = nuts(result, samples_from_responses(responses, targets), unc, subject=subject, protocol=protocol,
+                    chains=args.chains, warmup=args.warmup, draws=args.draws, seed=args.seed, level=args.level,
+                    progress=not args.no_progress and (sys.stderr.isatty() or not args.json))
     sens = ident = None
     if args.sensitivity:
         from ..fit.analysis import identifiability, sensitivity
@@ -128,11 +149,12 @@ def run(args: argparse.Namespace) -> int:
         ident = identifiability(result, targets, subject=subject, protocol=protocol)
     from ..fit.report import fit_warnings
 
-    for w in fit_warnings(result) + (unc.warnings if unc else []):
+    if post is not None:
+        unc.posterior = post
+    for w in fit_warnings(result) + (unc.warnings if unc else []) + (post["warnings"] if post else []):
         print(f"warning: {w}", file=sys.stderr)
     data = {"source": str(src), "synthetic": synthetic, "subjects": responses.subjects(),
             "conditions": list(targets), "n_traces": len(responses), "sha256": file_sha256(src)}
-    truth = read_truth(src) if synthetic else None
     payload = result_to_dict(result, data=data, sensitivity=sens, identifiability=ident, uncertainty=unc,
                              truth=truth)
     payload["provenance"] = provenance(getattr(args, "argv", None))
@@ -149,6 +171,8 @@ def run(args: argparse.Namespace) -> int:
         json.dump(payload, sys.stdout, indent=2)
         sys.stdout.write("\n")
         return 0
+    if synthetic:
+        print("scored on SYNTHETIC virtual volunteers (jaxelbow synth), not measured data")
     print(format_table(result, sensitivity=sens, identifiability=ident, uncertainty=unc, truth=truth))
     print()
     print(f"{result.steps} steps ({result.stopped}), {result.simulations} simulations, "

@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
                "run_time_s": time.perf_counter() - t0}
     write_json(out_dir / "selection.json", payload)
     _write_csv(out_dir / "selection.csv", rows, synthetic)
-    print(format_selection(rows))
+    print(format_selection(rows, synthetic=synthetic))
     print()
     print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out_dir / 'selection.json'} and {out_dir / 'selection.csv'}")
     return 0

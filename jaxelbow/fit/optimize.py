@@ -123,6 +123,10 @@ def fit(
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
             raise InputError(f"bounds for {name}: ({lo!r}, {hi!r}) must be finite with 0 <= lo < hi")
         bnds[name] = (lo, hi)
+    for q in free:  # an activation time constant below the step makes the explicit filter unstable
+        if q.name.startswith("tau_") and q.unit == "s" and bnds[q.name][0] < protocol.dt:
+            raise InputError(f"the lower bound of {q.name} ({bnds[q.name][0]!r} s) is below the protocol's time step "
+                             f"dt={protocol.dt!r} s; raise the bound or lower dt")
     for q in free:  # a latency bound beyond the delay buffer would be read past its end
         if "latency" in q.name and bnds[q.name][1] > protocol.max_latency:
             raise InputError(f"the upper bound of {q.name} ({bnds[q.name][1]!r} s) exceeds the protocol's "

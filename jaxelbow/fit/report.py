@@ -101,23 +101,42 @@ def read_truth(responses_path) -> dict | None:
     from ..synth import TRUTH_FILE
     from ..elbow.model import FIT_PARAMS
 
+    from ..errors import InputError
+
     path = Path(responses_path).parent / TRUTH_FILE
     if not path.is_file():
         return None
     with open(path, newline="") as fh:
-        rows = [r for r in csv.reader(line for line in fh if not line.startswith("#"))]
-    header, body = rows[0], [r for r in rows[1:] if r]
+        rows = [(n, r) for n, r in enumerate(csv.reader(fh), 1) if r and not r[0].startswith("#")]
+    if not rows or "condition" not in rows[0][1]:
+        raise InputError(f"{path}: the truth file has no header with a 'condition' column")
+    header, body = rows[0][1], rows[1:]
     cols = {}
     for name in (*FIT_PARAMS, "activation_tau"):
         match = [i for i, h in enumerate(header) if h.startswith(f"truth_{name}_")]
         if len(match) == 1:
             cols[name] = match[0]
     ci = header.index("condition")
-    out: dict = {}
-    for c in dict.fromkeys(r[ci] for r in body):
-        sel = [r for r in body if r[ci] == c]
-        out[c] = {n: float(np.median([float(r[i]) for r in sel])) for n, i in cols.items()}
+    values: dict = {}
+    for n, r in body:
+        if len(r) != len(header):
+            raise InputError(f"{path}, line {n}: {len(r)} cells, the header has {len(header)}")
+        try:
+            vals = {k: float(r[i]) for k, i in cols.items()}
+        except ValueError:
+            bad = next(r[i] for i in cols.values() if not _is_number(r[i]))
+            raise InputError(f"{path}, line {n}: {bad!r} is not a number") from None
+        values.setdefault(r[ci], []).append(vals)
+    out = {c: {k: float(np.median([v[k] for v in rs])) for k in cols} for c, rs in values.items()}
     return {"file": str(path), "statistic": "median over subjects and trials", "conditions": out}
+
+
+def _is_number(x) -> bool:
+    try:
+        float(x)
+        return True
+    except ValueError:
+        return False
 
 
 def _cora_dict(r: CoraRating) -> dict:
@@ -166,7 +185,8 @@ def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivit
                       "simulations": result.simulations,
                       "best_surrogate_history": result.history},
         "run_time_s": result.run_time_s,
-        "warnings": fit_warnings(result) + (list(uncertainty.warnings) if uncertainty is not None else []),
+        "warnings": fit_warnings(result) + (list(uncertainty.warnings) if uncertainty is not None else [])
+        + (list(uncertainty.posterior["warnings"]) if uncertainty is not None and uncertainty.posterior else []),
     }
     if uncertainty is not None:
         out["intervals"] = {k: list(v) for k, v in uncertainty.intervals.items()}
@@ -206,6 +226,10 @@ def _columns(rows: list[list[str]], align: str, sep: str = "  ") -> list[str]:
     return out
 
 
+def _finite(x) -> float:
+    return x if math.isfinite(x) else -math.inf
+
+
 def _range(iv) -> str:
     return f"[{iv[0]:.4g}, {iv[1]:.4g}]"
 
@@ -216,10 +240,12 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
     st = result.structure
     unc = uncertainty
     boot = unc.bootstrap["intervals"] if unc is not None and unc.bootstrap else None
+    post = unc.posterior if unc is not None and unc.posterior else None
     pct = f"{unc.level:.0%}" if unc is not None else ""
     head = ["quantity", "fitted (CORA)"]
     if unc is not None:
-        head += ["MAP", f"{pct} Laplace"] + ([f"{pct} subject bootstrap"] if boot else [])
+        head += ["MAP", f"{pct} Laplace"] + ([f"{pct} subject bootstrap"] if boot else []) \
+            + ([f"{pct} NUTS", "R-hat"] if post else [])
     rows = [head + ["paper", "unit"]]
     edge = at_bound(result)
     for q in st.quantities:
@@ -234,8 +260,12 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
             cells += [f"{unc.map_values[q.name]:.4g}" if free else "-", _range(unc.intervals[q.name]) if free else "-"]
             if boot:
                 cells.append(_range(boot[q.name]) if free else "-")
+            if post:
+                cells += [_range(post["intervals"][q.name]) if free else "-",
+                          f"{post['rhat'][q.name]:.3f}" if free else "-"]
         rows.append(cells + [f"{q.paper:.4g}" if getattr(q, "published", True) else "-", f"{q.unit}{mark}"])
-    lines = _columns(rows, "lr" + ("rr" + ("r" if boot else "") if unc is not None else "") + "rl")
+    lines = _columns(rows, "lr" + ("rr" + ("r" if boot else "") + ("rr" if post else "") if unc is not None else "")
+                     + "rl")
     if unc is not None:
         for name, c in unc.combinations.items():
             lines.append(f"  {name} (a correlated pair, judged as one): {c['value']:.4g}, {pct} {_range(c['interval'])} "
@@ -245,8 +275,13 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
             lines.append(f"  {name}: profile-likelihood {pct} interval {_range(pr['interval'])}"
                          + (" (reaches the end of the profiled range: " + ", ".join(
                              s for s, e in zip(("lower", "upper"), ends) if e) + ")" if any(pr["open"]) else ""))
+        if post:
+            lines.append(f"  NUTS: {post['chains']} chains x {post['draws']} draws after {post['warmup']} warm-up, "
+                         f"{post['divergences']} divergent, minimum ESS {min(post['ess'].values()):.0f}, "
+                         + ("converged (R-hat <= 1.01)" if post["converged"] else "NOT converged")
+                         + f", {post['run_time_s']:.0f} s")
         lines.append(f"  MAP and intervals: {unc.to_dict()['likelihood']}; prior uniform on the bounds; "
-                     f"residual lag-1 autocorrelation {max(unc.residual_lag1_autocorrelation.values()):.2f} "
+                     f"residual lag-1 autocorrelation {max(unc.residual_lag1_autocorrelation.values(), key=_finite):.2f} "
                      "(near 0 for independent samples)")
     lines.append("")
     rows = [["condition", *FIT_PARAMS]]

@@ -106,9 +106,11 @@ def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, subject
             "heldout_cora": float(np.mean(list(cora2.values()))), "heldout_iso18571": float(np.mean(list(iso2.values()))),
             "heldout_nlpd": float(np.mean([nlpd[c] for c in conds])),
             "heldout_per_condition": {c: {"cora": cora2[c], "iso18571": iso2[c], "nlpd": nlpd[c]} for c in conds},
-            "converged": {"all": r.stopped == "converged", "trial1": r1.stopped == "converged"},
+            "converged": {"all": r.stopped == "converged", "trial1": r1.stopped == "converged",
+                          "map_all": u.map_converged, "map_trial1": u1.map_converged},
             "undetermined": list(u.undetermined),
-            "residual_lag1_autocorrelation": max(u.residual_lag1_autocorrelation.values()),
+            "residual_lag1_autocorrelation": max((v for v in u.residual_lag1_autocorrelation.values()
+                                                  if math.isfinite(v)), default=0.0),
             "values": r.values, "map": u.map_values,
         })
     best_aic = min(row["aic"] for row in rows)
@@ -119,7 +121,7 @@ def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, subject
     return rows
 
 
-def format_selection(rows: list[dict]) -> str:
+def format_selection(rows: list[dict], *, synthetic: bool = False) -> str:
     from .report import _columns
 
     head = ["structure", "free", "CORA", "ISO18571", "log L", "ΔAIC", "ΔBIC", "held-out CORA", "held-out ISO",
@@ -127,7 +129,8 @@ def format_selection(rows: list[dict]) -> str:
     body = [[r["structure"], str(r["free"]), f"{r['cora']:.3f}", f"{r['iso18571']:.3f}", f"{r['log_likelihood']:.1f}",
              f"{r['delta_aic']:.1f}", f"{r['delta_bic']:.1f}", f"{r['heldout_cora']:.3f}",
              f"{r['heldout_iso18571']:.3f}", f"{r['heldout_nlpd']:.3f}"] for r in rows]
-    lines = _columns([head, *body], "lrrrrrrrrr")
+    lines = (["scored on SYNTHETIC virtual volunteers (jaxelbow synth), not measured data"] if synthetic else []) \
+        + _columns([head, *body], "lrrrrrrrrr")
     lines.append("")
     lines.append("CORA, ISO18571: mean over conditions of the CORA fit to all trials; log L, AIC, BIC at the MAP "
                  "(independent Gaussian samples)")
@@ -139,5 +142,5 @@ def format_selection(rows: list[dict]) -> str:
                      "BIC favour extra parameters; read the held-out columns first")
     unconverged = [r["structure"] for r in rows if not all(r["converged"].values())]
     if unconverged:
-        lines.append("did not converge within the steps (read as unconverged): " + ", ".join(unconverged))
+        lines.append("a CORA fit or MAP search did not converge (read as unconverged): " + ", ".join(unconverged))
     return "\n".join(lines)

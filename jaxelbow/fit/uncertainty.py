@@ -57,6 +57,8 @@ CORRELATED = 0.95
 UNDETERMINED_SHARE = 0.5
 #: lag-1 residual autocorrelation above which the Laplace intervals are flagged as too narrow
 AUTOCORRELATED = 0.5
+#: most bootstrap resamples in one call (all refits are one batch, held in memory)
+MAX_BOOTSTRAP = 2000
 
 
 @dataclass(frozen=True)
@@ -103,6 +105,7 @@ class Uncertainty:
     map_converged: bool
     log_posterior_gain: float  # −log posterior at the CORA optimum minus at the MAP (>= 0)
     bootstrap: dict | None = None  # {"resamples", "subjects", "intervals", "failed"}
+    posterior: dict | None = None  # jaxelbow.fit.posterior.nuts, when sampled
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -120,11 +123,13 @@ class Uncertainty:
             "profiles": self.profiles,
             "noise_sd": self.noise_sd,
             "n_samples": self.n_samples,
-            "residual_lag1_autocorrelation": self.residual_lag1_autocorrelation,
+            "residual_lag1_autocorrelation": {k: (v if math.isfinite(v) else None)
+                                              for k, v in self.residual_lag1_autocorrelation.items()},
             "map_iterations": self.map_iterations,
             "map_converged": self.map_converged,
             "log_posterior_gain_over_cora_optimum": self.log_posterior_gain,
             "subject_bootstrap": self.bootstrap,
+            "posterior": self.posterior,
             "warnings": self.warnings,
         }
 
@@ -263,8 +268,8 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
     resamples (``seed``)."""
     if not (isinstance(level, float) and 0 < level < 1):
         raise InputError(f"level={level!r} must lie between 0 and 1")
-    if not (isinstance(bootstrap, int) and bootstrap >= 0):
-        raise InputError(f"bootstrap={bootstrap!r} must be an integer >= 0")
+    if not (isinstance(bootstrap, int) and 0 <= bootstrap <= MAX_BOOTSTRAP):
+        raise InputError(f"bootstrap={bootstrap!r} must be an integer from 0 to {MAX_BOOTSTRAP}")
     model = result.structure.model
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
@@ -278,6 +283,9 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
         u0 = np.array([to_unconstrained(np.clip(result.values[k], *_inside(*b)), *b) for k, b in zip(free, bounds)])
         F0 = float(prob.objective(u0, np.asarray(prob.residual(jnp.asarray(u0)))))
         u, F, iters, converged, r, J = _lm(prob, u0)
+        if not (np.isfinite(r).all() and np.isfinite(J).all() and np.isfinite(F)):
+            raise InputError("the simulated response or its derivatives are not finite at the MAP; "
+                             "check the bounds and the data")
         _, H = prob.normal_equations(u, r, J)
         cov = _inverse(H)
         sd = np.sqrt(np.clip(np.diag(cov), 0, None))
@@ -304,7 +312,8 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
             val = map_values[p["a"]] + map_values[p["b"]]
             s = math.sqrt(max(float(grad @ cov @ grad), 0.0))
             lo = max(val - z * s, sum(bounds[free.index(n)][0] for n in (p["a"], p["b"])))
-            combos[f"{p['a']}+{p['b']}"] = {"value": val, "interval": (lo, val + z * s), "unit": units[p["a"]]}
+            hi = min(val + z * s, sum(bounds[free.index(n)][1] for n in (p["a"], p["b"])))
+            combos[f"{p['a']}+{p['b']}"] = {"value": val, "interval": (lo, hi), "unit": units[p["a"]]}
         profiles = {name: _profile(prob, u, F, free.index(name), sd, profile_points, chi2, bounds)
                     for name in sorted({p[k] for p in pairs for k in ("a", "b")}, key=free.index)}
         noise_sd = {c: float(math.sqrt(np.mean(r[a:b] ** 2))) for c, (a, b) in zip(prob.conds, prob.segments)}
@@ -315,12 +324,16 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
         warns.append(f"the MAP search stopped after {iters} iterations without converging; the intervals are approximate")
     if undetermined:
         warns.append(f"not determined by the data ({level:.0%} interval over half the bound range): " + ", ".join(undetermined))
-    worst = max(lag1.values())
+    worst = max((v for v in lag1.values() if math.isfinite(v)), default=0.0)  # NaN: no two samples in a trace
     if worst > AUTOCORRELATED:
         warns.append(f"residuals are autocorrelated within traces (lag-1 up to {worst:.2f}): the samples are not "
                      "independent, so the Laplace intervals are too narrow"
                      + ("; see the subject bootstrap" if boot else "; a subject bootstrap (--bootstrap N) measures "
                         "the spread from the choice of people"))
+    shaky = [k for k, pr in profiles.items() if pr["unconverged"]]
+    if shaky:
+        warns.append("profile points whose re-fit did not converge (their intervals may be too narrow): "
+                     + ", ".join(f"{k} ({len(profiles[k]['unconverged'])})" for k in shaky))
     if boot and boot["failed"]:
         warns.append(f"{boot['failed']} of {boot['resamples']} bootstrap refits did not converge (kept)")
     return Uncertainty(
@@ -368,7 +381,7 @@ def _profile(prob: _Problem, u_map, F_map, i, sd, points, chi2, bounds):
     start[:, i] = grid
     mask = np.ones(u_map.size, bool)
     mask[i] = False
-    _, F, *_ = _lm(prob, start, mask=mask, batch=True, max_iter=40)
+    _, F, _, conv, *_ = _lm(prob, start, mask=mask, batch=True, max_iter=60)
     delta = 2 * (np.asarray(F) - F_map)
     lo = _crossing(grid, delta, chi2, side=-1, centre=points // 2)
     hi = _crossing(grid, delta, chi2, side=+1, centre=points // 2)
@@ -377,7 +390,8 @@ def _profile(prob: _Problem, u_map, F_map, i, sd, points, chi2, bounds):
         return float(to_bounded(jnp.asarray(x, jnp.float64), *bounds[i]))
 
     return {"grid": [val(x) for x in grid], "delta_2nll": [float(x) for x in delta],
-            "interval": [val(lo[0]), val(hi[0])], "open": [lo[1], hi[1]]}
+            "interval": [val(lo[0]), val(hi[0])], "open": [lo[1], hi[1]],
+            "unconverged": [int(k) for k in np.flatnonzero(~np.asarray(conv))]}  # grid indices
 
 
 def _crossing(grid, delta, level, side, centre):
