@@ -137,7 +137,10 @@ def test_fit_command_line(tmp_path, capsys):
     assert not (tmp_path / "o2" / "fit.json").exists()
     for args, msg in ((["--level", "1.2"], "--level 1.2 must lie between 0 and 1"),
                       (["--bootstrap", "-3"], "--bootstrap -3 must be from 0 to 2000"),
-                      (["--bootstrap", "5", "--intervals", "none"], "--bootstrap 5 needs --intervals laplace")):
+                      (["--bootstrap", "5", "--intervals", "none"], "--bootstrap 5 needs --intervals laplace"),
+                      (["--posterior", "--intervals", "none"], "--posterior needs --intervals laplace"),
+                      (["--posterior", "--chains", "1"], "--chains 1 must be >= 2"),
+                      (["--seed", str(2 ** 64)], "--seed 18446744073709551616 must be from 0 to 2**63 - 1")):
         assert main(["fit", "--data", str(tmp_path), "--out", str(tmp_path / "o3"), *args]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and msg in err[0], err

@@ -99,12 +99,15 @@ def run(args: argparse.Namespace) -> int:
     for name, v, lo in (("--chains", args.chains, 2), ("--warmup", args.warmup, 10), ("--draws", args.draws, 10)):
         if v < lo:
             raise InputError(f"{name} {v!r} must be >= {lo}")
+    if not 0 <= args.seed < 2 ** 63:
+        raise InputError(f"--seed {args.seed!r} must be from 0 to 2**63 - 1")
     from ..dataset import find_responses, is_synthetic, read_responses
     from ..elbow.model import ELBOW
     from ..elbow.presets import PAPER_CORA
     from ..fit import fit, make_structure
     from ..reference import references_from_responses
-    from ..fit.report import file_sha256, format_table, provenance, read_truth, result_to_dict, write_json
+    from ..fit.report import (file_sha256, format_table, json_safe, provenance, read_truth, result_to_dict,
+                              write_json)
 
     from ..resources import default_dataset
 
@@ -125,20 +128,25 @@ def run(args: argparse.Namespace) -> int:
         print(f"fitting {structure.name} structure, {len(targets)} condition(s), {args.starts} starts, data {src}"
               + (" (SYNTHETIC virtual volunteers)" if synthetic else ""),
               file=sys.stderr)
+    samples = None
+    if args.intervals == "laplace":  # the raw samples in every scoring window (checked before the fit)
+        from ..fit.uncertainty import samples_from_responses
+
+        samples = samples_from_responses(responses, targets)
     result = fit(targets, structure, subject=subject, protocol=protocol,
                  starts=args.starts, seed=args.seed, max_steps=args.steps, learning_rate=args.learning_rate,
                  bounds=_bounds(args.bound), progress=not args.no_progress and (sys.stderr.isatty() or not args.json))
     unc = None
     if args.intervals == "laplace":
-        from ..fit.uncertainty import laplace, samples_from_responses
+        from ..fit.uncertainty import laplace
 
-        unc = laplace(result, samples_from_responses(responses, targets), subject=subject, protocol=protocol,
+        unc = laplace(result, samples, subject=subject, protocol=protocol,
                       level=args.level, bootstrap=args.bootstrap, seed=args.seed)
     post = None
     if args.posterior:
         from ..fit.posterior import nuts
 
-        post = nuts(result, samples_from_responses(responses, targets), unc, subject=subject, protocol=protocol,
+        post = nuts(result, samples, unc, subject=subject, protocol=protocol,
                     chains=args.chains, warmup=args.warmup, draws=args.draws, seed=args.seed, level=args.level,
                     progress=not args.no_progress and (sys.stderr.isatty() or not args.json))
     sens = ident = None
@@ -168,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
         plot_fit(fig_path, result, targets, subject=subject, protocol=protocol, synthetic=data["synthetic"],
                  paper_cora=PAPER_CORA)
     if args.json:
-        json.dump(payload, sys.stdout, indent=2)
+        json.dump(json_safe(payload), sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
         return 0
     if synthetic:

@@ -52,10 +52,13 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
     with jax.enable_x64(True):
         prob = _Problem(result, samples, subject, protocol)
         free, bounds = prob.free, prob.bounds
-        u_map = np.array([to_unconstrained(laplace_result.map_values[k], *b) for k, b in zip(free, bounds)])
-        r, J = (np.asarray(a) for a in prob.res_jac(jnp.asarray(u_map)))
-        _, H = prob.normal_equations(u_map, r, J)
-        L = np.linalg.cholesky(_inverse(H))
+        if laplace_result.u_map is not None and laplace_result.covariance is not None:
+            u_map, cov = np.asarray(laplace_result.u_map), np.asarray(laplace_result.covariance)
+        else:  # an Uncertainty read back without them: recompute at its MAP
+            u_map = np.array([to_unconstrained(laplace_result.map_values[k], *b) for k, b in zip(free, bounds)])
+            r, J = (np.asarray(a) for a in prob.res_jac(jnp.asarray(u_map)))
+            cov = _inverse(prob.normal_equations(u_map, r, J)[1])
+        L = np.linalg.cholesky(cov)
         u_map_j, L_j = jnp.asarray(u_map), jnp.asarray(L)
         segments = prob.segments
         residual = prob.residual
@@ -81,7 +84,7 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
 
         states, params = run_warmup(jax.random.split(k_warm, chains), init)
         bar.update(1)
-        blocks = np.diff(np.linspace(0, draws, 11).round().astype(int))
+        size = -(-draws // 10)  # ten equal blocks (one compilation), the last draws beyond ``draws`` dropped
 
         def block(n):
             @jax.jit
@@ -96,26 +99,22 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
                 return jax.vmap(one)(keys, state, p)
             return run
 
-        runs = {}
+        run = block(size)
         pos, div, steps = [], [], []
-        for i, n in enumerate(blocks):
-            if n == 0:
-                continue
-            if n not in runs:
-                runs[n] = block(int(n))
-            states, (p_, d_, s_) = runs[n](jax.random.split(jax.random.fold_in(k_draw, i), chains), states, params)
+        for i in range(10):
+            states, (p_, d_, s_) = run(jax.random.split(jax.random.fold_in(k_draw, i), chains), states, params)
             pos.append(np.asarray(p_))
             div.append(np.asarray(d_))
             steps.append(np.asarray(s_))
             bar.update(1)
         bar.close()
-        z = np.concatenate(pos, axis=1)  # (chains, draws, n)
+        z = np.concatenate(pos, axis=1)[:, :draws]  # (chains, draws, n)
         u = u_map + np.einsum("ij,cdj->cdi", L, z)
         # rank-normalised split R-hat and bulk ESS (Vehtari et al. 2021); 1-d even for one quantity
         rhat = np.atleast_1d(np.asarray(split_rhat(jnp.asarray(u), chain_axis=0, sample_axis=1))).reshape(-1)
         ess = np.atleast_1d(np.asarray(ess_bulk(jnp.asarray(u), chain_axis=0, sample_axis=1))).reshape(-1)
         values = {k: np.asarray(to_bounded(jnp.asarray(u[..., i]), *bounds[i])).ravel() for i, k in enumerate(free)}
-    divergences = int(np.concatenate(div, axis=1).sum())
+    divergences = int(np.concatenate(div, axis=1)[:, :draws].sum())
     q = [(1 - level) / 2 * 100, (1 + level) / 2 * 100]
     finite = bool(np.all(np.isfinite(rhat)) and np.all(np.isfinite(ess)))
     converged = bool(finite and np.all(rhat <= RHAT_MAX) and divergences == 0)
@@ -134,7 +133,7 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
         "rhat": {k: _num(rhat[i]) for i, k in enumerate(free)},
         "ess": {k: _num(ess[i]) for i, k in enumerate(free)},
         "divergences": divergences,
-        "mean_leapfrog_steps": float(np.concatenate(steps, axis=1).mean()),
+        "mean_leapfrog_steps": float(np.concatenate(steps, axis=1)[:, :draws].mean()),
         "converged": converged, "run_time_s": time.perf_counter() - t0, "warnings": warns,
     }
 

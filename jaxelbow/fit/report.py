@@ -14,7 +14,7 @@ from ..elbow.presets import CONDITIONS, PAPER_CORA
 from .optimize import FitResult
 
 __all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warnings", "BOUND_FRACTION",
-           "SCHEMA_VERSION", "provenance", "file_sha256", "read_truth"]
+           "SCHEMA_VERSION", "provenance", "file_sha256", "read_truth", "json_safe"]
 
 #: fit.json layout version (docs/formats.md); 2 added intervals, provenance and the truth block
 SCHEMA_VERSION = 2
@@ -95,22 +95,19 @@ def read_truth(responses_path) -> dict | None:
     the same folder): {condition: {parameter: median over subjects and trials}} in SI, with the
     generator's activation time constant under "activation_tau" (a mechanism the fitted model
     lacks); None when there is no truth file."""
-    import csv
     from pathlib import Path
 
+    from .._io import finite_number, read_csv_table
+    from ..errors import InputError
     from ..synth import TRUTH_FILE
     from ..elbow.model import FIT_PARAMS
-
-    from ..errors import InputError
 
     path = Path(responses_path).parent / TRUTH_FILE
     if not path.is_file():
         return None
-    with open(path, newline="") as fh:
-        rows = [(n, r) for n, r in enumerate(csv.reader(fh), 1) if r and not r[0].startswith("#")]
-    if not rows or "condition" not in rows[0][1]:
-        raise InputError(f"{path}: the truth file has no header with a 'condition' column")
-    header, body = rows[0][1], rows[1:]
+    header, rows = read_csv_table(path, ["condition"], empty="the truth file is empty")
+    if not rows:
+        raise InputError(f"{path}: the truth file has a header but no data rows")
     cols = {}
     for name in (*FIT_PARAMS, "activation_tau"):
         match = [i for i, h in enumerate(header) if h.startswith(f"truth_{name}_")]
@@ -118,25 +115,29 @@ def read_truth(responses_path) -> dict | None:
             cols[name] = match[0]
     ci = header.index("condition")
     values: dict = {}
-    for n, r in body:
+    for n, r in rows:
         if len(r) != len(header):
             raise InputError(f"{path}, line {n}: {len(r)} cells, the header has {len(header)}")
-        try:
-            vals = {k: float(r[i]) for k, i in cols.items()}
-        except ValueError:
-            bad = next(r[i] for i in cols.values() if not _is_number(r[i]))
-            raise InputError(f"{path}, line {n}: {bad!r} is not a number") from None
+        vals = {k: finite_number(f"{path}, line {n}", header[i], r[i]) for k, i in cols.items()}
         values.setdefault(r[ci], []).append(vals)
     out = {c: {k: float(np.median([v[k] for v in rs])) for k in cols} for c, rs in values.items()}
     return {"file": str(path), "statistic": "median over subjects and trials", "conditions": out}
 
 
-def _is_number(x) -> bool:
-    try:
-        float(x)
-        return True
-    except ValueError:
-        return False
+def json_safe(obj):
+    """``obj`` with every non-finite float (NaN, ±inf) replaced by None: JSON has no NaN."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, (float, np.floating)):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
 
 
 def _cora_dict(r: CoraRating) -> dict:
@@ -211,7 +212,7 @@ def write_json(path, payload: dict) -> None:
         raise TypeError(type(o).__name__)
 
     with atomic_write(path) as fh:
-        json.dump(payload, fh, indent=2, default=default)
+        json.dump(json_safe(payload), fh, indent=2, default=default, allow_nan=False)
         fh.write("\n")
 
 
@@ -261,8 +262,8 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
             if boot:
                 cells.append(_range(boot[q.name]) if free else "-")
             if post:
-                cells += [_range(post["intervals"][q.name]) if free else "-",
-                          f"{post['rhat'][q.name]:.3f}" if free else "-"]
+                rh = post["rhat"].get(q.name) if free else None
+                cells += [_range(post["intervals"][q.name]) if free else "-", "-" if rh is None else f"{rh:.3f}"]
         rows.append(cells + [f"{q.paper:.4g}" if getattr(q, "published", True) else "-", f"{q.unit}{mark}"])
     lines = _columns(rows, "lr" + ("rr" + ("r" if boot else "") + ("rr" if post else "") if unc is not None else "")
                      + "rl")
@@ -276,8 +277,10 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
                          + (" (reaches the end of the profiled range: " + ", ".join(
                              s for s, e in zip(("lower", "upper"), ends) if e) + ")" if any(pr["open"]) else ""))
         if post:
+            ess = [v for v in post["ess"].values() if v is not None]
             lines.append(f"  NUTS: {post['chains']} chains x {post['draws']} draws after {post['warmup']} warm-up, "
-                         f"{post['divergences']} divergent, minimum ESS {min(post['ess'].values()):.0f}, "
+                         f"{post['divergences']} divergent, minimum ESS "
+                         + (f"{min(ess):.0f}, " if ess else "-, ")
                          + ("converged (R-hat <= 1.01)" if post["converged"] else "NOT converged")
                          + f", {post['run_time_s']:.0f} s")
         lines.append(f"  MAP and intervals: {unc.to_dict()['likelihood']}; prior uniform on the bounds; "

@@ -106,6 +106,9 @@ class Uncertainty:
     log_posterior_gain: float  # −log posterior at the CORA optimum minus at the MAP (>= 0)
     bootstrap: dict | None = None  # {"resamples", "subjects", "intervals", "failed"}
     posterior: dict | None = None  # jaxelbow.fit.posterior.nuts, when sampled
+    # the MAP in u and the Laplace covariance there (not written out; the posterior starts from them)
+    u_map: np.ndarray | None = field(default=None, repr=False)
+    covariance: np.ndarray | None = field(default=None, repr=False)
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -270,6 +273,10 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
         raise InputError(f"level={level!r} must lie between 0 and 1")
     if not (isinstance(bootstrap, int) and 0 <= bootstrap <= MAX_BOOTSTRAP):
         raise InputError(f"bootstrap={bootstrap!r} must be an integer from 0 to {MAX_BOOTSTRAP}")
+    if bootstrap:
+        subjects = {int(x) for d in samples.data.values() for x in np.unique(d[4])}
+        if len(subjects) < 2:
+            raise InputError(f"a subject bootstrap needs at least 2 subjects (the data have {len(subjects)})")
     model = result.structure.model
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
@@ -342,7 +349,7 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
         correlated=pairs, combinations=combos, profiles=profiles, noise_sd=noise_sd,
         n_samples={c: int(b - a) for c, (a, b) in zip(prob.conds, prob.segments)},
         residual_lag1_autocorrelation=lag1, map_iterations=iters, map_converged=converged,
-        log_posterior_gain=float(F0 - F), bootstrap=boot, warnings=warns)
+        log_posterior_gain=float(F0 - F), bootstrap=boot, warnings=warns, u_map=u, covariance=cov)
 
 
 def _bootstrap(prob: _Problem, u_map, n, seed, level, value):
