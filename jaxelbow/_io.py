@@ -53,6 +53,19 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
             yield fh
 
 
+def write_csv(path, header, rows, *, comments=()) -> None:
+    """A CSV written atomically: ``comments`` first (each a line starting ``# ``), then the header
+    and the rows."""
+    import csv
+
+    with atomic_write(path, newline="") as fh:
+        for c in comments:
+            fh.write(f"# {c}\n")
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        w.writerows(rows)
+
+
 class _LineProgress:
     """tqdm's ``update``/``set_postfix``/``close`` API, printing one plain line per tenth of ``total``
     (and a last line if it stops short): the progress display for logs and pipes."""

@@ -164,11 +164,13 @@ class ResponseSet(Mapping):
         """All (time [s], hand_y [m]) of ``condition``, ordered by subject then trial."""
         return [v for (s, c, tr), v in self._data.items() if c == condition]
 
-    def subset(self, *, subjects: Iterable[int] | None = None, conditions: Iterable[str] | None = None) -> "ResponseSet":
+    def subset(self, *, subjects: Iterable[int] | None = None, conditions: Iterable[str] | None = None,
+               trials: Iterable[int] | None = None) -> "ResponseSet":
         subs = None if subjects is None else set(subjects)
         conds = None if conditions is None else set(conditions)
+        trs = None if trials is None else set(trials)
         kept = {k: v for k, v in self._data.items()
-                if (subs is None or k[0] in subs) and (conds is None or k[1] in conds)}
+                if (subs is None or k[0] in subs) and (conds is None or k[1] in conds) and (trs is None or k[2] in trs)}
         return ResponseSet.from_traces(kept, self.source)
 
     def trial_pairs(self, first: int = 1, second: int = 2) -> dict:

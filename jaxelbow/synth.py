@@ -293,9 +293,8 @@ def structured_volunteers(values: Mapping[str, float], *, structure: str = "pape
     duration = round(math.ceil((1.0 + 2.0 / frame_rate) * 10) / 10, 6)
     protocol = Protocol(duration=duration, dt=sim_dt, output_dt=sim_dt)
     with jax.enable_x64(True):
-        y = {k: np.asarray(v, float) for k, v in
-             ELBOW.simulate_channels(st.params({k: float(v) for k, v in values.items()}), ELBOW.default_subject,
-                                     protocol).items()}["hand_y"]  # (n_conditions, T)
+        params = st.params({k: float(v) for k, v in values.items()})
+        y = np.asarray(ELBOW.simulate_channels(params, ELBOW.default_subject, protocol)["hand_y"], float)  # (C, T)
     if not np.isfinite(y).all():
         raise InputError(f"the structure's response with {dict(values)} is not finite")
     t_sim = np.arange(y.shape[-1]) * sim_dt

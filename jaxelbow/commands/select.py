@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from ..fit.structure import make_structure
     from ..resources import default_dataset
 
-    for name in candidates:
+    for name in candidates:  # a bad name: one line, before the data are read or anything is printed
         make_structure(ELBOW, name)
     conditions = None if not args.conditions else [c.strip() for c in args.conditions.split(",") if c.strip()]
     for c in conditions or ():
@@ -95,14 +95,8 @@ COLUMNS = (("structure", "structure"), ("free", "free_quantities"), ("parameters
 
 
 def _write_csv(path, rows, synthetic):
-    import csv
+    from .._io import write_csv
 
-    from .._io import atomic_write
-
-    with atomic_write(path) as fh:
-        if synthetic:
-            fh.write("# scored on SYNTHETIC virtual volunteers (jaxelbow synth), not measured data\n")
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow([c for _, c in COLUMNS])
-        for r in rows:
-            w.writerow([r[k] if isinstance(r[k], (str, int)) else f"{r[k]:.6g}" for k, _ in COLUMNS])
+    write_csv(path, [c for _, c in COLUMNS],
+              [[r[k] if isinstance(r[k], (str, int)) else f"{r[k]:.6g}" for k, _ in COLUMNS] for r in rows],
+              comments=["scored on SYNTHETIC virtual volunteers (jaxelbow synth), not measured data"] if synthetic else [])

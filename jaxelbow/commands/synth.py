@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 from pathlib import Path
 
@@ -35,13 +34,9 @@ def register(sub) -> None:
 
 
 def _write_csv(path, header, rows) -> None:
-    from .._io import atomic_write
+    from .._io import write_csv
 
-    with atomic_write(path, newline="") as fh:
-        fh.write("# SYNTHETIC data (jaxelbow synth virtual volunteers), not measured.\n")
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
+    write_csv(path, header, rows, comments=["SYNTHETIC data (jaxelbow synth virtual volunteers), not measured."])
 
 
 def _preset_check(corridors) -> dict:

@@ -22,10 +22,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._io import progress as progress_bar
 from ..errors import InputError
 from .optimize import FitResult
-from .transforms import to_bounded, to_unconstrained
-from .uncertainty import Samples, Uncertainty, _inverse, _Problem
+from .transforms import to_bounded
+from .uncertainty import Samples, Uncertainty, _inverse, _Problem, _unconstrained
 
 __all__ = ["nuts", "RHAT_MAX"]
 
@@ -55,7 +56,7 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
         if laplace_result.u_map is not None and laplace_result.covariance is not None:
             u_map, cov = np.asarray(laplace_result.u_map), np.asarray(laplace_result.covariance)
         else:  # an Uncertainty read back without them: recompute at its MAP
-            u_map = np.array([to_unconstrained(laplace_result.map_values[k], *b) for k, b in zip(free, bounds)])
+            u_map = _unconstrained(laplace_result.map_values, free, bounds)
             r, J = (np.asarray(a) for a in prob.res_jac(jnp.asarray(u_map)))
             cov = _inverse(prob.normal_equations(u_map, r, J)[1])
         L = np.linalg.cholesky(cov)
@@ -73,7 +74,7 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
         k_init, k_warm, k_draw = jax.random.split(key, 3)
         init = 1.5 * jax.random.normal(k_init, (chains, len(free)), dtype=jnp.float64)
         adapt = blackjax.window_adaptation(blackjax.nuts, logdensity, is_mass_matrix_diagonal=True)
-        bar = _progress(1 + 10, progress)
+        bar = progress_bar(total=1 + 10, desc="posterior", unit="block", enabled=progress, leave=False, mininterval=0.5)
 
         @jax.jit
         def run_warmup(keys, x):
@@ -142,10 +143,3 @@ def _num(x):
     """A float for fit.json, None where it is not finite (JSON has no NaN)."""
     x = float(x)
     return x if np.isfinite(x) else None
-
-
-def _progress(total, enabled):
-    from .._io import progress
-
-    return progress(total=total, desc="posterior", unit="block", enabled=enabled, leave=False, mininterval=0.5)
-

@@ -227,10 +227,6 @@ def _columns(rows: list[list[str]], align: str, sep: str = "  ") -> list[str]:
     return out
 
 
-def _finite(x) -> float:
-    return x if math.isfinite(x) else -math.inf
-
-
 def _range(iv) -> str:
     return f"[{iv[0]:.4g}, {iv[1]:.4g}]"
 
@@ -265,8 +261,7 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
                 rh = post["rhat"].get(q.name) if free else None
                 cells += [_range(post["intervals"][q.name]) if free else "-", "-" if rh is None else f"{rh:.3f}"]
         rows.append(cells + [f"{q.paper:.4g}" if getattr(q, "published", True) else "-", f"{q.unit}{mark}"])
-    lines = _columns(rows, "lr" + ("rr" + ("r" if boot else "") + ("rr" if post else "") if unc is not None else "")
-                     + "rl")
+    lines = _columns(rows, "l" + "r" * (len(rows[0]) - 2) + "l")  # the name and the unit left, numbers right
     if unc is not None:
         for name, c in unc.combinations.items():
             lines.append(f"  {name} (a correlated pair, judged as one): {c['value']:.4g}, {pct} {_range(c['interval'])} "
@@ -284,7 +279,7 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
                          + ("converged (R-hat <= 1.01)" if post["converged"] else "NOT converged")
                          + f", {post['run_time_s']:.0f} s")
         lines.append(f"  MAP and intervals: {unc.to_dict()['likelihood']}; prior uniform on the bounds; "
-                     f"residual lag-1 autocorrelation {max(unc.residual_lag1_autocorrelation.values(), key=_finite):.2f} "
+                     f"residual lag-1 autocorrelation {unc.max_lag1:.2f} "
                      "(near 0 for independent samples)")
     lines.append("")
     rows = [["condition", *FIT_PARAMS]]

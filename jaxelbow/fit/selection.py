@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import InputError
 from .optimize import fit
 from .structure import make_structure
-from .uncertainty import laplace, predictive_nll, samples_from_responses
+from .uncertainty import AUTOCORRELATED, laplace, predictive_nll, samples_from_responses
 
 __all__ = ["compare", "CANDIDATES", "format_selection"]
 
@@ -33,12 +33,9 @@ CANDIDATES = ("paper", "paper+kd", "paper+activation", "free")
 
 
 def _trials(responses, trial: int):
-    from ..dataset import ResponseSet
-
-    kept = {k: v for k, v in responses.items() if k[2] == trial}
-    if not kept:
+    if not any(k[2] == trial for k in responses):
         raise InputError(f"{responses.source}: no trial {trial} (held-out scoring fits trial 1 and scores trial 2)")
-    return ResponseSet.from_traces(kept, responses.source)
+    return responses.subset(trials=[trial])
 
 
 def _scores(result, references, subject, protocol):
@@ -109,8 +106,7 @@ def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, subject
             "converged": {"all": r.stopped == "converged", "trial1": r1.stopped == "converged",
                           "map_all": u.map_converged, "map_trial1": u1.map_converged},
             "undetermined": list(u.undetermined),
-            "residual_lag1_autocorrelation": max((v for v in u.residual_lag1_autocorrelation.values()
-                                                  if math.isfinite(v)), default=0.0),
+            "residual_lag1_autocorrelation": u.max_lag1,
             "values": r.values, "map": u.map_values,
         })
     best_aic = min(row["aic"] for row in rows)
@@ -137,7 +133,7 @@ def format_selection(rows: list[dict], *, synthetic: bool = False) -> str:
     lines.append("held-out: fitted to trial 1, scored on trial 2 (CORA and ISO/TS 18571 against trial 2's mean; "
                  "NLPD: mean negative log predictive density per trial-2 sample [nats], lower is better)")
     worst = max(r["residual_lag1_autocorrelation"] for r in rows)
-    if worst > 0.5:
+    if worst > AUTOCORRELATED:
         lines.append(f"residual lag-1 autocorrelation up to {worst:.2f}: the samples are not independent, so AIC and "
                      "BIC favour extra parameters; read the held-out columns first")
     unconverged = [r["structure"] for r in rows if not all(r["converged"].values())]

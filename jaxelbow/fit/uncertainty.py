@@ -45,7 +45,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..errors import InputError
-from .optimize import FitResult
+from .optimize import FitResult, _inset
 from .transforms import to_bounded, to_unconstrained
 
 __all__ = ["Samples", "samples_from_responses", "laplace", "predictive_nll", "Uncertainty", "LEVEL", "CORRELATED"]
@@ -111,6 +111,12 @@ class Uncertainty:
     covariance: np.ndarray | None = field(default=None, repr=False)
     warnings: list[str] = field(default_factory=list)
 
+    @property
+    def max_lag1(self) -> float:
+        """The largest finite residual lag-1 autocorrelation over conditions (0 if none: a NaN means
+        no trace had two samples)."""
+        return _max_finite(self.residual_lag1_autocorrelation.values())
+
     def to_dict(self) -> dict:
         return {
             "method": "laplace",
@@ -135,6 +141,10 @@ class Uncertainty:
             "posterior": self.posterior,
             "warnings": self.warnings,
         }
+
+
+def _max_finite(values) -> float:
+    return max((v for v in values if math.isfinite(v)), default=0.0)
 
 
 def _lag1(r: np.ndarray, trace: np.ndarray, t: np.ndarray) -> float:
@@ -229,14 +239,16 @@ def _lm(prob: _Problem, u0: np.ndarray, *, mask: np.ndarray | None = None, max_i
         r, J = (np.array(a) for a in f(jnp.asarray(x)))
         return r, J, prob.objective(x, r)
 
+    def masked_normal_equations(u, r, J):  # fixed coordinates: no gradient, identity rows and columns
+        g, H = prob.normal_equations(u, r, J)
+        return np.where(mask, g, 0.0), np.where(mask[:, None] & mask[None, :], H, np.eye(n))
+
     r, J, F = evaluate(u)
     lam = np.full(B, 1e-3)
     done = np.zeros(B, bool)
     it = 0
     for it in range(1, max_iter + 1):
-        g, H = prob.normal_equations(u, r, J)
-        g = np.where(mask, g, 0.0)
-        H = np.where(mask[:, None] & mask[None, :], H, np.eye(n))
+        g, H = masked_normal_equations(u, r, J)
         step = np.zeros_like(u)
         for b in np.flatnonzero(~done):
             # converged when the Newton decrement (the predicted gain) is below 1e-6 in log posterior
@@ -254,9 +266,7 @@ def _lm(prob: _Problem, u0: np.ndarray, *, mask: np.ndarray | None = None, max_i
         lam = np.where(better, np.maximum(lam / 3, 1e-9), np.minimum(lam * 4, 1e9))
         stuck = lam >= 1e9  # no step along the gradient lowers the objective: a kink or noise floor
         done |= stuck
-    g, H = prob.normal_equations(u, r, J)
-    g = np.where(mask, g, 0.0)
-    H = np.where(mask[:, None] & mask[None, :], H, np.eye(n))
+    g, H = masked_normal_equations(u, r, J)
     converged = np.array([g[b] @ np.linalg.solve(H[b], g[b]) < 2e-4 for b in range(B)])
     if batch:
         return u, F, it, converged, r, J
@@ -287,7 +297,7 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
     with jax.enable_x64(True):
         prob = _Problem(result, samples, subject, protocol)
         free, bounds = prob.free, prob.bounds
-        u0 = np.array([to_unconstrained(np.clip(result.values[k], *_inside(*b)), *b) for k, b in zip(free, bounds)])
+        u0 = _unconstrained(result.values, free, bounds)
         F0 = float(prob.objective(u0, np.asarray(prob.residual(jnp.asarray(u0)))))
         u, F, iters, converged, r, J = _lm(prob, u0)
         if not (np.isfinite(r).all() and np.isfinite(J).all() and np.isfinite(F)):
@@ -331,7 +341,7 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
         warns.append(f"the MAP search stopped after {iters} iterations without converging; the intervals are approximate")
     if undetermined:
         warns.append(f"not determined by the data ({level:.0%} interval over half the bound range): " + ", ".join(undetermined))
-    worst = max((v for v in lag1.values() if math.isfinite(v)), default=0.0)  # NaN: no two samples in a trace
+    worst = _max_finite(lag1.values())
     if worst > AUTOCORRELATED:
         warns.append(f"residuals are autocorrelated within traces (lag-1 up to {worst:.2f}): the samples are not "
                      "independent, so the Laplace intervals are too narrow"
@@ -354,9 +364,7 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
 
 def _bootstrap(prob: _Problem, u_map, n, seed, level, value):
     """Percentile intervals of the MAP over ``n`` resamples of the subjects (with replacement)."""
-    subjects = np.unique(prob.subject_of)
-    if subjects.size < 2:
-        raise InputError(f"a subject bootstrap needs at least 2 subjects (the data have {subjects.size})")
+    subjects = np.unique(prob.subject_of)  # >= 2, checked by laplace()
     rng = np.random.default_rng(seed)
     counts = np.stack([np.bincount(rng.integers(0, subjects.size, subjects.size), minlength=subjects.size)
                        for _ in range(n)])  # (n, n_subjects)
@@ -422,11 +430,9 @@ def _share(interval, b):
     return (c - a) / (hi - lo)
 
 
-def _inside(lo, hi, frac=1e-6):
-    if lo > 0:
-        r = math.log(hi / lo)
-        return lo * math.exp(frac * r), hi * math.exp(-frac * r)
-    return lo + frac * (hi - lo), hi - frac * (hi - lo)
+def _unconstrained(values: Mapping[str, float], names, bounds) -> np.ndarray:
+    """u of the named ``values``, a value on a bound moved in by 1e-6 of its range (where u is finite)."""
+    return np.array([to_unconstrained(np.clip(values[k], *_inset(*b, frac=1e-6)), *b) for k, b in zip(names, bounds)])
 
 
 def _inverse(H):
@@ -445,7 +451,7 @@ def predictive_nll(result: FitResult, values: Mapping[str, float], samples: Samp
     protocol = model.default_protocol if protocol is None else protocol
     with jax.enable_x64(True):
         prob = _Problem(result, samples, subject, protocol)
-        u = np.array([to_unconstrained(np.clip(values[k], *_inside(*b)), *b) for k, b in zip(prob.free, prob.bounds)])
+        u = _unconstrained(values, prob.free, prob.bounds)
         r = np.asarray(prob.residual(jnp.asarray(u)))
     out = {}
     for c, (a, b) in zip(prob.conds, prob.segments):
