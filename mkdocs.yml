@@ -24,6 +24,7 @@ nav:
   - The whole body: body.md
   - Scoring: scoring.md
   - Fitting and intervals: fitting.md
+  - The muscle-driven generator: muscle.md
   - Channels: channels.md
   - File formats: formats.md
   - Command line: cli.md
@@ -42,7 +43,7 @@ nav:
       - jaxelbow.dataset: api/dataset.md
       - jaxelbow.fit: api/fit.md
       - jaxelbow.sweep: api/sweep.md
-      - jaxelbow.synth: api/synth.md
+      - jaxelbow.synth, synth_muscle: api/synth.md
       - jaxelbow.figures: api/figures.md
 
 # Broken links, links to pages outside the nav and unknown anchors are warnings, so --strict

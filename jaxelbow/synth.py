@@ -113,11 +113,7 @@ class SynthSettings:
                 check_positive(f.name, v)
             else:
                 check_nonnegative(f.name, v)
-        missing = [c for c in CONDITIONS if c not in self.trial_scale]
-        if missing:
-            raise InputError(f"trial_scale lacks condition(s) {', '.join(missing)}")
-        for c, v in self.trial_scale.items():
-            check_nonnegative(f"trial_scale[{c}]", v)
+        check_trial_scale(self.trial_scale)
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
@@ -132,6 +128,15 @@ class SynthSettings:
             raise InputError(f"unknown synth setting(s) {', '.join(unknown)}")
         kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
         return cls(**kw)
+
+
+def check_trial_scale(trial_scale: Mapping[str, float]) -> None:
+    """A trial-variation scale for every condition, each non-negative (both generators' settings)."""
+    missing = [c for c in CONDITIONS if c not in trial_scale]
+    if missing:
+        raise InputError(f"trial_scale lacks condition(s) {', '.join(missing)}")
+    for c, v in trial_scale.items():
+        check_nonnegative(f"trial_scale[{c}]", v)
 
 
 @dataclass(frozen=True)
@@ -346,25 +351,33 @@ def calibrate(settings: SynthSettings = SynthSettings(), subjects: Mapping | Non
     scale grows; with scale 0 only the noise and the frame phase remain. Raises InputError if a
     target is out of reach inside ``scale_range``.
     """
+    def achieved(scales):
+        s = dataclasses.replace(settings, trial_scale=dict(scales))
+        return _condition_means(intra_subject_cora(generate(s, subjects).responses))
+
+    scales = bisect_trial_scale(achieved, targets=targets, tolerance=tolerance, max_iter=max_iter,
+                                scale_range=scale_range, log=log, hint=" (change noise_sd or the trial variation)")
+    return dataclasses.replace(settings, trial_scale=scales)
+
+
+def bisect_trial_scale(achieved, *, targets: Mapping[str, float], tolerance: float, max_iter: int,
+                       scale_range: tuple[float, float], log=None, hint: str = "") -> dict[str, float]:
+    """Each condition's trial-variation scale by bisection, all conditions at once, so that
+    ``achieved(scales)`` ({condition: mean intra-subject CORA}, falling as a scale grows) is each
+    target within ``tolerance``. Shared by both generators' calibrations. Raises InputError if a
+    target is out of reach inside ``scale_range`` or after ``max_iter`` steps."""
     lo = {c: float(scale_range[0]) for c in CONDITIONS}
     hi = {c: float(scale_range[1]) for c in CONDITIONS}
     done: dict[str, float] = {}
-
-    def achieved(scales):
-        s = dataclasses.replace(settings, trial_scale=dict(scales))
-        return s, _condition_means(intra_subject_cora(generate(s, subjects).responses))
-
-    s_lo, m_lo = achieved(lo)
-    s_hi, m_hi = achieved(hi)
+    m_lo, m_hi = achieved(lo), achieved(hi)
     for c in CONDITIONS:
         if m_lo[c] < targets[c] - tolerance or m_hi[c] > targets[c] + tolerance:
             raise InputError(f"calibration: {c} mean intra-subject CORA spans [{m_hi[c]:.3f}, {m_lo[c]:.3f}] over "
-                             f"trial_scale {scale_range}; the target {targets[c]:.3f} is out of reach "
-                             "(change noise_sd or the trial variation)")
-    mid = dict(lo)
+                             f"trial_scale {scale_range}; the target {targets[c]:.3f} is out of reach{hint}")
+    m_mid = m_lo
     for it in range(max_iter):
         mid = {c: done.get(c, 0.5 * (lo[c] + hi[c])) for c in CONDITIONS}
-        s_mid, m_mid = achieved(mid)
+        m_mid = achieved(mid)
         if log:
             log(f"calibration {it + 1}: " + ", ".join(f"{c} scale {mid[c]:.3f} -> {m_mid[c]:.3f}" for c in CONDITIONS))
         for c in CONDITIONS:
@@ -377,7 +390,7 @@ def calibrate(settings: SynthSettings = SynthSettings(), subjects: Mapping | Non
             else:
                 hi[c] = mid[c]
         if len(done) == len(CONDITIONS):
-            return dataclasses.replace(settings, trial_scale={c: round(done[c], 6) for c in CONDITIONS})
+            return {c: round(done[c], 6) for c in CONDITIONS}
     raise InputError(f"calibration did not converge in {max_iter} iterations (last: {m_mid})")
 
 

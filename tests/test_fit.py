@@ -116,7 +116,7 @@ def test_fit_command_line(tmp_path, capsys):
     assert any("without meeting its convergence" in w for w in saved["warnings"]) == (opt["stopped"] == "max_steps")
     assert all(q["at_bound"] in (None, "lower", "upper") for q in saved["structure"]["quantities"].values())
     # intervals keyed like the structure's free quantities, around the MAP, inside the bounds
-    assert saved["schema_version"] == 2 and set(saved["intervals"]) == {"kp[closed_eye_tensed]",
+    assert saved["schema_version"] == 3 and set(saved["intervals"]) == {"kp[closed_eye_tensed]",
                                                                        "latency[closed_eye_tensed]"}
     for name, (lo, hi) in saved["intervals"].items():
         q = saved["structure"]["quantities"][name]

@@ -76,7 +76,8 @@ def test_main_job_and_commands_run_from_any_folder(wheel_env):
     assert json.loads(sim.stdout)["peak_mm"] < 0
     _run([jx, "population", "--n-subjects", "20", "--out", "pop"], work, env)
     assert (work / "pop" / "population_summary.json").is_file()
-    _run([jx, "synth", "--out", "vv", "--seed", "1"], work, env)
+    _run([jx, "synth", "--out", "vv", "--seed", "1", "--no-calibrate", "--calibration-seeds", "1", "--no-plots"],
+         work, env)  # the muscle generator and its data files from the wheel
     assert (work / "vv" / "responses_SYNTHETIC.csv").is_file()
     listing = _run([jx, "sweep", "--list"], work, env).stdout
     assert "table3_neighbourhood" in listing

@@ -1,4 +1,6 @@
-"""The synthetic virtual-volunteer dataset (issue 4, item 2): determinism, labelling, calibration."""
+"""The synthetic virtual-volunteer dataset (issue 4, item 2): the shipped (muscle-generator) files, and
+the PID generator kept for recovery tests (``jaxelbow synth --generator pid``). The muscle generator
+itself: tests/test_muscle.py."""
 
 import json
 import math
@@ -7,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxelbow import synth
+from jaxelbow import synth, synth_muscle
 from jaxelbow.elbow.anthropometry import load_subjects
 from jaxelbow.cli import main
 from jaxelbow.dataset import read_corridors, read_responses
@@ -18,24 +20,18 @@ VV = Path(__file__).resolve().parent.parent / "data" / "virtual_volunteers"
 
 
 @pytest.fixture(scope="module")
-def shipped_settings():
-    doc = json.loads((VV / synth.SETTINGS_FILE).read_text())
-    return synth.SynthSettings.from_json(doc["settings"]), doc
+def shipped_doc():
+    return json.loads((VV / synth.SETTINGS_FILE).read_text())
+
+
+@pytest.fixture(scope="module")
+def pid():
+    return synth.generate(synth.SynthSettings())
 
 
 @pytest.fixture(scope="module")
 def shipped():
     return read_responses(VV / synth.RESPONSES_FILE)
-
-
-def test_shipped_data_is_the_seed_2016_generation(shipped_settings, shipped):
-    settings, _ = shipped_settings
-    assert settings.seed == 2016
-    vv = synth.generate(settings)
-    assert list(vv.responses) == list(shipped)
-    for k in shipped:
-        np.testing.assert_allclose(vv.responses[k][0], shipped[k][0], atol=1e-6)
-        np.testing.assert_allclose(vv.responses[k][1], shipped[k][1], atol=1e-6)  # file keeps 1 µm
 
 
 def test_deterministic_for_a_seed_and_different_across_seeds():
@@ -50,11 +46,10 @@ def test_deterministic_for_a_seed_and_different_across_seeds():
     assert any(a[k][1].size != c[k][1].size or not np.allclose(a[k][1], c[k][1]) for k in a)
 
 
-def test_shape_sampling_and_truth(shipped, shipped_settings):
-    settings, _ = shipped_settings
+def test_shape_sampling_and_truth(shipped, pid):
     assert shipped.subjects() == [1, 2, 3, 4, 5] and shipped.conditions() == list(CONDITIONS)
-    vv = synth.generate(settings)
-    for (s, c, tr), (t, y) in shipped.items():
+    vv = pid
+    for (s, c, tr), (t, y) in [*shipped.items(), *vv.responses.items()]:
         assert tr in (1, 2)
         np.testing.assert_allclose(np.diff(t), 1 / 30, atol=2e-6)  # video frames
         assert -1 / 30 <= t[0] < 0 and t[-1] >= 1.0  # covers the record 0-1000 ms, no extrapolation needed
@@ -71,12 +66,12 @@ def test_shape_sampling_and_truth(shipped, shipped_settings):
     assert len(set(np.round(list(k_by_subject.values()), 9))) == 5
 
 
-def test_labelled_synthetic_everywhere(shipped_settings):
-    _, doc = shipped_settings
+def test_labelled_synthetic_everywhere(shipped_doc):
+    doc = shipped_doc
     assert VV.name == "virtual_volunteers"
-    for name in (synth.RESPONSES_FILE, synth.TRUTH_FILE, synth.INTRA_FILE, synth.CORRIDORS_FILE):
+    for name in (synth.RESPONSES_FILE, synth_muscle.TRUTH_FILE, synth.INTRA_FILE, synth.CORRIDORS_FILE):
         assert "SYNTHETIC" in name and (VV / name).is_file()
-    for name in (synth.RESPONSES_FILE, synth.TRUTH_FILE, synth.INTRA_FILE):
+    for name in (synth.RESPONSES_FILE, synth_muscle.TRUTH_FILE, synth.INTRA_FILE):
         assert (VV / name).read_text().startswith("# SYNTHETIC")
     assert "SYNTHETIC" in doc["label"]
     assert "SYNTHETIC" in (VV / "README.md").read_text().splitlines()[0]
@@ -84,11 +79,11 @@ def test_labelled_synthetic_everywhere(shipped_settings):
     assert all("SYNTHETIC" in p.name for p in VV.glob("*.png"))
 
 
-def test_calibration_target_on_the_shipped_data(shipped):
+def test_shipped_intra_subject_table(shipped):
+    """The shipped seed is one draw of five subjects: its table is the file's (the calibration target
+    is an expectation over seeds, checked in tests/test_muscle.py)."""
     table = synth.intra_subject_cora(shipped)
     for cond in CONDITIONS:
-        got = table["by_condition"][cond]["mean"].total
-        assert abs(got - PAPER_INTRA_SUBJECT_CORA_MEAN[cond]) <= 0.1, (cond, got)
         assert table["by_condition"][cond]["n"] == 5
     # the shipped table is this one
     rows = [line.split(",") for line in (VV / synth.INTRA_FILE).read_text().splitlines() if not line.startswith("#")]
@@ -97,18 +92,25 @@ def test_calibration_target_on_the_shipped_data(shipped):
         assert means[cond] == pytest.approx(table["by_condition"][cond]["mean"].total, abs=6e-5)
 
 
-def test_test_mean_is_a_plausible_elbow_response(shipped_settings):
-    _, doc = shipped_settings
+def test_test_mean_is_a_plausible_elbow_response():
     cors = read_corridors(VV / synth.CORRIDORS_FILE)
     peaks = [cors[c].mean.min() * 1e3 for c in CONDITIONS]
     assert peaks == sorted(peaks, reverse=True)  # the paper's order: tensed/open smallest drop
-    assert -70 < peaks[0] < -45 and -240 < peaks[3] < -180
-    for cond, v in doc["check_presets_vs_generated_mean"].items():
-        assert v["vs_mean"] > 0.85, (cond, v)
+    assert -70 < peaks[0] < -40 and -240 < peaks[3] < -150
 
 
-def test_settings_validation_and_round_trip(shipped_settings):
-    settings, _ = shipped_settings
+def test_pid_generator_calibrates_to_table_2():
+    """The PID generator's bisection meets its target on its own seed (one batched simulation per step)."""
+    subjects = {i: s for i, s in load_subjects().items() if i <= 3}
+    s = synth.calibrate(synth.SynthSettings(seed=11), subjects, tolerance=0.03, max_iter=12)
+    got = {c: v["mean"].total for c, v in synth.intra_subject_cora(synth.generate(s, subjects).responses)
+           ["by_condition"].items()}
+    for c in CONDITIONS:
+        assert abs(got[c] - PAPER_INTRA_SUBJECT_CORA_MEAN[c]) <= 0.03, (c, got[c])
+
+
+def test_settings_validation_and_round_trip():
+    settings = synth.SynthSettings(seed=9, trial_scale={c: 1.5 for c in CONDITIONS})
     assert synth.SynthSettings.from_json(json.loads(json.dumps(settings.to_json()))) == settings
     with pytest.raises(InputError, match="unknown synth setting"):
         synth.SynthSettings.from_json({"sigma": 1})
@@ -121,12 +123,22 @@ def test_settings_validation_and_round_trip(shipped_settings):
 def test_command_writes_the_labelled_files(tmp_path, capsys, shipped):
     out = tmp_path / "vv"
     rc = main(["synth", "--seed", "2016", "--out", str(out), "--settings", str(VV / synth.SETTINGS_FILE),
-               "--no-calibrate", "--no-plots"])
+               "--no-calibrate", "--no-plots", "--calibration-seeds", "1"])
     assert rc == 0
     text = capsys.readouterr().out
-    assert "SYNTHETIC" in text and "open_eye_relaxed" in text and "paper" in text
-    for name in (synth.RESPONSES_FILE, synth.TRUTH_FILE, synth.INTRA_FILE, synth.CORRIDORS_FILE, synth.SETTINGS_FILE,
-                 "README.md"):
+    assert "SYNTHETIC" in text and "open_eye_relaxed" in text and "calibration check (a)" in text
+    assert "calibration check (b)" in text and "held-out" in text
+    for name in (synth.RESPONSES_FILE, synth_muscle.TRUTH_FILE, synth.INTRA_FILE, synth.CORRIDORS_FILE,
+                 synth.SETTINGS_FILE, "README.md"):
         assert (out / name).is_file()
     assert (out / synth.RESPONSES_FILE).read_text() == (VV / synth.RESPONSES_FILE).read_text()
+    doc = json.loads((out / synth.SETTINGS_FILE).read_text())
+    assert doc["generator"] == "muscle" and doc["calibration_check"]["calibration_seeds"]["n_seeds"] == 1
     assert main(["synth", "--seed", "-1", "--out", str(out)]) == 2
+    # the PID generator writes its own truth file, and never into a folder of the other generator
+    assert main(["synth", "--generator", "pid", "--out", str(out), "--no-calibrate", "--no-plots"]) == 2
+    assert "of the other generator" in capsys.readouterr().err
+    pid_out = tmp_path / "pid"
+    assert main(["synth", "--generator", "pid", "--out", str(pid_out), "--no-calibrate", "--no-plots"]) == 0
+    assert (pid_out / synth.TRUTH_FILE).is_file() and not (pid_out / synth_muscle.TRUTH_FILE).exists()
+    assert json.loads((pid_out / synth.SETTINGS_FILE).read_text())["generator"] == "pid"

@@ -14,6 +14,8 @@ ORDER = 45
 
 #: What ``population`` writes into its --out folder.
 OUTPUT_FILES = ("predicted_corridors.csv", "population_summary.json", "fig3_population.png")
+#: What ``population --fit`` writes there.
+FIT_OUTPUT_FILES = ("population_fit.json", "population_fit_subjects.csv", "fig3_population_fit.png")
 #: What ``population --model body`` writes there.
 BODY_OUTPUT_FILES = ("predicted_corridors.csv", "population_summary.json", "body_population.png")
 
@@ -54,6 +56,16 @@ def register(sub) -> None:
     p.add_argument("--cv", type=float, default=0.2, help="log-SD of the factors (default 0.2): elbow kp, ki, c_ext; body kp and ki per "
                    "group and the passive damping scale")
     p.add_argument("--latency-sd", type=float, default=0.01, help="SD of the latency offset [s] (default 0.01)")
+    f = p.add_argument_group("hierarchical fit (--fit; docs/fitting.md#the-hierarchical-inter-subject-fit)")
+    f.add_argument("--fit", action="store_true",
+                   help="fit a population model to the test responses of --reference (a responses CSV or dataset folder; "
+                   "default the shipped SYNTHETIC virtual volunteers): per-subject parameters of the paper structure "
+                   "drawn from population distributions, fitted jointly to every trace; population mean and spread, "
+                   "per-subject estimates with intervals, independent per-subject fits beside them, predicted "
+                   "population corridors against the test corridors")
+    f.add_argument("--starts", type=int, default=32, help="--fit: starts of the pooled fit that seeds it (default 32)")
+    f.add_argument("--level", type=float, default=0.95, help="--fit: interval level (default 0.95)")
+    f.add_argument("--no-progress", action="store_true", help="--fit: no progress bars")
     b = p.add_argument_group("whole body (--model body)")
     b.add_argument("--scenario", help="shipped vehicle scenario (default braking)")
     b.add_argument("--occupant", choices=("driver", "passenger"), help="default driver")
@@ -69,7 +81,9 @@ def run(args: argparse.Namespace) -> int:
     from ._common import check_output_dir, check_output_path
 
     out = check_output_dir(args.out or "population", "--out", explicit=args.out is not None)  # before any work
-    files = BODY_OUTPUT_FILES if args.model == "body" else OUTPUT_FILES
+    if args.fit and args.model == "body":
+        raise InputError("--fit applies to --model elbow only")
+    files = BODY_OUTPUT_FILES if args.model == "body" else FIT_OUTPUT_FILES if args.fit else OUTPUT_FILES
     for name in files:
         check_output_path(out / name, "--out")
     model = get_model(args.model)
@@ -81,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.seed < 0:
         raise InputError(f"--seed {args.seed} must be >= 0")
+    if args.fit:
+        return _run_fit(args, out)
     if args.n_subjects is None:
         args.n_subjects = 100 if args.model == "body" else 1000
     if args.model == "body":
@@ -133,6 +149,145 @@ def run(args: argparse.Namespace) -> int:
               f"{'' if cs is None else f'{cs:11.3f}'}")
     print(f"wrote {out}/predicted_corridors.csv, population_summary.json, fig3_population.png")
     return 0
+
+
+def _run_fit(args, out) -> int:
+    """``population --fit``: the hierarchical inter-subject fit (jaxelbow.fit.hierarchical)."""
+    import sys
+
+    import jax
+
+    from ..dataset import condition_corridors, find_responses, is_synthetic, read_responses
+    from ..elbow.model import ELBOW
+    from ..fit import fit, make_structure
+    from ..fit.hierarchical import hierarchical_fit
+    from ..fit.report import file_sha256, provenance, write_json
+    from ..reference import references_from_responses
+    from ..resources import default_dataset
+
+    for opt, default in (("height", None), ("forearm_hand", None), ("body_mass", None), ("female_share", 0.0),
+                         ("duration_s", None), ("settle_s", None), ("scenario", None), ("occupant", None),
+                         ("n_subjects", None), ("cv", 0.2), ("latency_sd", 0.01)):
+        if getattr(args, opt) != default:
+            raise InputError(f"--{opt.replace('_', '-')} does not apply to --fit (the subjects are the data's)")
+    if args.starts < 1:
+        raise InputError(f"--starts {args.starts} must be >= 1")
+    if not 0 < args.level < 1:
+        raise InputError(f"--level {args.level} must lie between 0 and 1")
+    if args.reference is not None and args.reference.lower() == "none":
+        raise InputError("--fit needs test responses: --reference none is not allowed")
+    src = find_responses(args.reference or default_dataset())
+    synthetic = is_synthetic(src)
+    responses = read_responses(src)
+    if len(responses.subjects()) < 2:
+        raise InputError(f"{src}: a population fit needs at least 2 subjects (the data have "
+                         f"{len(responses.subjects())})")
+    from ..elbow.anthropometry import load_subjects
+
+    unknown = sorted(set(responses.subjects()) - set(load_subjects()))
+    if unknown:  # before the pooled fit: each subject is simulated with its own Table 1 anthropometry
+        raise InputError(f"{src}: subject {unknown[0]} has no anthropometry in data/subjects.csv (Table 1); a "
+                         "population fit simulates each subject with its own")
+    progress = not args.no_progress
+    with jax.enable_x64(True):
+        targets = references_from_responses(responses, ELBOW.default_protocol, conditions=args.conditions)
+        structure = make_structure(ELBOW, "paper", tuple(targets))
+        print(f"pooled fit ({structure.name} structure, {args.starts} starts) to seed the population fit, data {src}"
+              + (" (SYNTHETIC virtual volunteers)" if synthetic else ""), file=sys.stderr)
+        pooled = fit(targets, structure, starts=args.starts, seed=args.seed, progress=progress)
+        h = hierarchical_fit(pooled, responses, targets, level=float(args.level), progress=progress)
+        predicted = _predicted_population(h, pooled, args.seed)
+    for w in h.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    out.mkdir(parents=True, exist_ok=True)
+    payload = {"model": "elbow", "structure": structure.name, "data": {"source": str(src), "synthetic": synthetic,
+               "sha256": file_sha256(src), "subjects": responses.subjects(), "conditions": list(targets)},
+               "pooled_fit": {k: float(v) for k, v in pooled.values.items()}, **h.to_dict(),
+               "provenance": provenance(getattr(args, "argv", None))}
+    write_json(out / "population_fit.json", payload)
+    from .._io import write_csv
+
+    rows = []
+    for s in h.subjects:
+        for k in h.names:
+            lo, hi = h.subject_intervals[s][k]
+            ilo, ihi = h.independent_intervals[s][k]
+            rows.append([s, k, f"{h.subject_values[s][k]:.6g}", f"{lo:.6g}", f"{hi:.6g}",
+                         f"{h.independent_values[s][k]:.6g}", f"{ilo:.6g}", f"{ihi:.6g}", h.units[k]])
+    write_csv(out / "population_fit_subjects.csv",
+              ["subject", "quantity", "hierarchical", "hierarchical_lo", "hierarchical_hi", "independent",
+               "independent_lo", "independent_hi", "unit"], rows,
+              comments=["SYNTHETIC data (jaxelbow synth virtual volunteers), not measured."] if synthetic else ())
+    from ..sweep.population import plot_population
+
+    test = {c: v[0] for c, v in condition_corridors(responses).items() if c in targets}
+    title = f"Fitted population: 200 virtual subjects drawn from the population fit to {len(h.subjects)} subjects"
+    plot_population(out / "fig3_population_fit.png", {"conditions": predicted, "title": title}, test,
+                    reference_label="synthetic virtual volunteers" if synthetic else None)
+    print(_fit_table(h, synthetic))
+    print(f"wrote {out}/population_fit.json, population_fit_subjects.csv, fig3_population_fit.png")
+    return 0
+
+
+def _predicted_population(h, pooled, seed, n: int = 200) -> dict:
+    """Corridors of ``n`` virtual subjects drawn from the fitted population (u ~ N(mu, tau^2), the
+    data subjects' anthropometry in turn): {condition: {"predicted": Corridor}}."""
+    import jax
+    import jax.numpy as jnp
+
+    from ..dataset import ResponseSet, condition_corridors
+    from ..elbow.anthropometry import Subject, load_subjects
+    from ..elbow.model import ELBOW
+    from ..fit.transforms import to_bounded
+
+    rng = np.random.default_rng(seed)
+    st = pooled.structure
+    u = h.mu_u + h.tau_u * rng.standard_normal((n, len(h.names)))
+    vals = dict(pooled.values)
+    for j, k in enumerate(h.names):
+        vals[k] = to_bounded(jnp.asarray(u[:, j]), *h.bounds[k])
+    subjects = load_subjects()
+    ids = [s for s in h.subjects if s in subjects] or sorted(subjects)
+    subj = Subject(jnp.asarray([float(subjects[ids[i % len(ids)]].height_m) for i in range(n)])[:, None],
+                   jnp.asarray([float(subjects[ids[i % len(ids)]].forearm_hand_kg) for i in range(n)])[:, None])
+    protocol = ELBOW.default_protocol
+    with jax.enable_x64(True):
+        y = np.asarray(ELBOW.simulate_channels(st.params(vals), subj, protocol)["hand_y"], float)  # (n, C, T)
+    t = np.arange(y.shape[-1]) * protocol.output_dt
+    traces = {(i + 1, c, 1): (t, y[i, j]) for i in range(n) for j, c in enumerate(st.conditions)}
+    cor = condition_corridors(ResponseSet.from_traces(traces, "<predicted population>"))
+    return {c: {"predicted": cor[c][0], "subtitle": "predicted: u ~ N(mu, tau^2) of the population fit"}
+            for c in st.conditions}
+
+
+def _fit_table(h, synthetic: bool) -> str:
+    from ..fit.report import _columns
+
+    pct = f"{h.level:.0%}"
+    lines = ["fitted to SYNTHETIC virtual volunteers (jaxelbow synth), not measured data"] if synthetic else []
+    lines.append(f"population fit: {len(h.subjects)} subjects, {h.iterations} EM steps"
+                 + ("" if h.converged else " (NOT converged)"))
+    rows = [["quantity", "median", f"{pct} interval", "spread tau (u)", f"{pct} interval", "middle 68 %",
+             "indep. SD (u)", "hier. SD (u)", "unit"]]
+    for k in h.names:
+        lo, hi = h.mean_interval[k]
+        slo, shi = h.spread_interval_u[k]
+        r0, r1 = h.range68[k]
+        rows.append([k, f"{h.mean[k]:.4g}", f"[{lo:.4g}, {hi:.4g}]", f"{h.spread_u[k]:.3g}",
+                     f"[{slo:.3g}, {'open' if shi is None else f'{shi:.3g}'}]",
+                     f"{r0:.4g}-{r1:.4g}", f"{h.independent_spread_u[k]:.3g}", f"{h.hierarchical_spread_u[k]:.3g}",
+                     h.units[k] + ("  (not determined)" if k in h.undetermined else "")])
+    lines += _columns(rows, "lrrrrrrrl")
+    lines.append("  u: the fit's unconstrained coordinate (logit of the position within the bounds, in log scale for "
+                 "positive lower bounds); indep./hier. SD: spread over subjects of the independent and the "
+                 "hierarchical per-subject estimates (shrinkage where hier. < indep.)")
+    lines.append("")
+    rows = [["subject", *h.names]]
+    for s in h.subjects:
+        rows.append([str(s), *(f"{h.subject_values[s][k]:.4g}" for k in h.names)])
+        rows.append(["  indep.", *(f"{h.independent_values[s][k]:.4g}" for k in h.names)])
+    lines += _columns(rows, "l" + "r" * len(h.names))
+    return "\n".join(lines)
 
 
 def _run_body(args, out) -> int:

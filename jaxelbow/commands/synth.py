@@ -16,12 +16,23 @@ def register(sub) -> None:
     p = sub.add_parser(
         "synth",
         help="generate the synthetic virtual-volunteer test dataset",
-        description="Generate SYNTHETIC test responses (5 subjects of Table 1 x 4 conditions x 2 trials) from a "
-        "richer truth than the fitted model (activation dynamics, per-subject and per-trial variation, 30 "
-        "frames/s video sampling, digitisation noise), calibrated so that the mean intra-subject CORA per "
-        "condition matches the paper's Table 2. Writes the responses, the settings, the truth parameters, the "
-        "achieved intra-subject table, the corridors and two figures into --out.",
+        description="Generate SYNTHETIC test responses (5 subjects of Table 1 x 4 conditions x 2 trials). The "
+        "default generator is a muscle-driven elbow on MuJoCo (six Hill-type arm26 muscles, co-contraction, "
+        "short- and long-latency stretch reflexes, a voluntary correction, anticipation with open eyes; "
+        "docs/muscle.md), not the fitted PID model; --generator pid is the PID model plus activation dynamics "
+        "(for recovery tests). Per-subject and per-trial variation, 30 frames/s video sampling and digitisation "
+        "noise; calibrated so that the mean intra-subject CORA per condition matches the paper's Table 2 (the "
+        "muscle generator: as an expectation over --calibration-seeds seeds, with both calibration checks "
+        "printed). Writes the responses, the settings, the truth, the achieved intra-subject table, the "
+        "corridors and two figures into --out.",
     )
+    p.add_argument("--generator", choices=("muscle", "pid"), default="muscle",
+                   help="muscle (default: the muscle-driven MuJoCo elbow) or pid (the PID model + activation lag)")
+    p.add_argument("--calibration-seeds", type=int, default=64, metavar="N",
+                   help="muscle generator: seeds averaged for the calibration and its checks (default 64)")
+    p.add_argument("--calibrate-response", type=int, default=0, metavar="STARTS",
+                   help="muscle generator: first re-fit the condition-level neural control to the peaks of the "
+                   "paper's model from STARTS starts (stage 1, about 20 s per start; default 0: keep the settings')")
     p.add_argument("--seed", type=int, default=2016, help="random seed (default 2016, the shipped dataset)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (e.g. data/virtual_volunteers)")
     p.add_argument("--settings", metavar="FILE", help="start from the settings of a settings.json (its seed is "
@@ -75,8 +86,16 @@ def _run(args: argparse.Namespace) -> int:
 
     from ._common import check_output_dir, check_output_path
 
+    from .. import synth_muscle
+
+    muscle = args.generator == "muscle"
+    gen = synth_muscle if muscle else synth
     out = check_output_dir(args.out, "--out")  # before any work (calibration takes a while)
-    names = [synth.RESPONSES_FILE, synth.TRUTH_FILE, synth.INTRA_FILE, synth.CORRIDORS_FILE, synth.SETTINGS_FILE,
+    other_truth = synth.TRUTH_FILE if muscle else synth_muscle.TRUTH_FILE
+    if (out / other_truth).exists():
+        raise InputError(f"--out {args.out} holds {other_truth} of the other generator; choose another folder "
+                         "(a fit would read the wrong truth)")
+    names = [synth.RESPONSES_FILE, gen.TRUTH_FILE, synth.INTRA_FILE, synth.CORRIDORS_FILE, synth.SETTINGS_FILE,
              "README.md"]
     if not args.no_plots:
         names += ["fig2_trials_subject1_SYNTHETIC.png", "fig3_corridors_SYNTHETIC.png"]
@@ -86,7 +105,14 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError(f"--seed {args.seed} must be >= 0")
     if not args.tolerance > 0:
         raise InputError(f"--tolerance {args.tolerance} must be > 0")
-    settings = synth.SynthSettings()
+    if args.calibration_seeds < 1:
+        raise InputError(f"--calibration-seeds {args.calibration_seeds} must be >= 1")
+    if args.calibrate_response < 0:
+        raise InputError(f"--calibrate-response {args.calibrate_response} must be >= 0")
+    if args.calibrate_response and not muscle:
+        raise InputError("--calibrate-response applies to --generator muscle only")
+    settings_cls = synth_muscle.MuscleSettings if muscle else synth.SynthSettings
+    settings = settings_cls()
     if args.settings:
         try:
             doc = json.loads(Path(args.settings).read_text())
@@ -94,12 +120,49 @@ def _run(args: argparse.Namespace) -> int:
             raise InputError(f"{args.settings}: file not found") from None
         except json.JSONDecodeError as exc:
             raise InputError(f"{args.settings}: not JSON ({exc})") from None
-        settings = synth.SynthSettings.from_json(doc.get("settings", doc))
+        inner = doc.get("settings", doc)
+        other = inner.get("generator", "pid") if isinstance(inner, dict) else None
+        if other != args.generator:
+            raise InputError(f"--settings {args.settings} holds settings of the {other!r} generator; "
+                             f"add --generator {other} or give a {args.generator!r} settings.json")
+        settings = settings_cls.from_json(inner)
     settings = dataclasses.replace(settings, seed=args.seed)
+    log = lambda s: print("  " + s)  # noqa: E731
+    if args.calibrate_response:
+        print(f"calibrating the neural control to the paper's model from {args.calibrate_response} start(s) ...")
+        settings = synth_muscle.calibrate_response(settings, starts=args.calibrate_response, seed=args.seed, log=log)
     if not args.no_calibrate:
-        print(f"calibrating the trial variation (seed {args.seed}, tolerance {args.tolerance}) ...")
-        settings = synth.calibrate(settings, tolerance=args.tolerance, log=lambda s: print("  " + s))
-    vv = synth.generate(settings)
+        if muscle:
+            print(f"calibrating the trial variation over {args.calibration_seeds} seeds from {args.seed} "
+                  f"(tolerance {args.tolerance}) ...")
+            settings = synth_muscle.calibrate(settings, n_seeds=args.calibration_seeds, tolerance=args.tolerance,
+                                              log=log)
+        else:
+            print(f"calibrating the trial variation (seed {args.seed}, tolerance {args.tolerance}) ...")
+            settings = synth.calibrate(settings, tolerance=args.tolerance, log=log)
+    report = held_out = None
+    if muscle:
+        from .._io import progress as progress_bar
+
+        print(f"checking the calibration: {args.calibration_seeds} calibration seeds and {args.calibration_seeds} "
+              "held-out seeds ...")
+        reference = synth_muscle.reference_peaks()
+        report = synth_muscle.calibration_report(
+            synth_muscle.generate_many(settings, n_seeds=args.calibration_seeds), reference)
+        held_out = synth_muscle.calibration_report(synth_muscle.generate_many(
+            dataclasses.replace(settings, seed=settings.seed + HELD_OUT_OFFSET), n_seeds=args.calibration_seeds),
+            reference)
+        with progress_bar(total=100, desc="muscle-driven arms", unit="%") as bar:
+            last = [0]
+
+            def step(frac):
+                n = int(frac * 100)
+                bar.update(n - last[0])
+                last[0] = n
+
+            vv = synth_muscle.generate(settings, progress=step)
+    else:
+        vv = synth.generate(settings)
     table = synth.intra_subject_cora(vv.responses)
     corridors = condition_corridors(vv.responses)
     check = _preset_check(corridors)
@@ -107,19 +170,25 @@ def _run(args: argparse.Namespace) -> int:
     label = "SYNTHETIC virtual volunteers (jaxelbow synth), not measured data"
     write_responses(out / synth.RESPONSES_FILE, vv.responses, comments=[
         label,
-        f"seed {settings.seed}; generation settings: {synth.SETTINGS_FILE}; truth: {synth.TRUTH_FILE}",
+        f"seed {settings.seed}; generator {args.generator}; generation settings: {synth.SETTINGS_FILE}; "
+        f"truth: {gen.TRUTH_FILE}",
         "time_s: time after the cut [s] (30 frames/s video, random frame phase); hand_y_mm: vertical hand "
         "displacement [mm], downward negative",
     ])
-    from ..elbow.model import ELBOW, FIT_PARAMS
-    from ..model import column_name
+    if muscle:
+        _write_csv(out / synth_muscle.TRUTH_FILE, [h for h, _ in MUSCLE_TRUTH_COLUMNS],
+                   [[r[c] if isinstance(r[c], (int, str)) else f"{r[c]:.8g}" for _, c in MUSCLE_TRUTH_COLUMNS]
+                    for r in vv.truth])
+    else:
+        from ..elbow.model import ELBOW, FIT_PARAMS
+        from ..model import column_name
 
-    fields = (*FIT_PARAMS, "activation_tau")
-    truth_cols = ["subject", "condition", "trial", *fields, "frame_phase_s", "trial_variation_scale"]
-    header = ["subject", "condition", "trial", *(f"truth_{column_name(f, ELBOW.param_units[f])}" for f in fields),
-              "frame_phase_s", "trial_variation_scale"]
-    _write_csv(out / synth.TRUTH_FILE, header,
-               [[r[c] if isinstance(r[c], (int, str)) else f"{r[c]:.8g}" for c in truth_cols] for r in vv.truth])
+        fields = (*FIT_PARAMS, "activation_tau")
+        truth_cols = ["subject", "condition", "trial", *fields, "frame_phase_s", "trial_variation_scale"]
+        header = ["subject", "condition", "trial", *(f"truth_{column_name(f, ELBOW.param_units[f])}" for f in fields),
+                  "frame_phase_s", "trial_variation_scale"]
+        _write_csv(out / synth.TRUTH_FILE, header,
+                   [[r[c] if isinstance(r[c], (int, str)) else f"{r[c]:.8g}" for c in truth_cols] for r in vv.truth])
     from ..metrics import CoraRating
 
     _RATING_KEYS = CoraRating._fields
@@ -144,14 +213,21 @@ def _run(args: argparse.Namespace) -> int:
                         "method": "CORA of trial 2 vs trial 1 (jaxelbow.metrics.intra_subject_table), both resampled "
                                   "linearly to 1 ms on 0-1000 ms, CORA interval T_MIN=0, T_MAX=1 s"},
         "check_presets_vs_generated_mean": check,
-        "files": {"responses": synth.RESPONSES_FILE, "truth": synth.TRUTH_FILE, "intra_subject_cora": synth.INTRA_FILE,
+        "files": {"responses": synth.RESPONSES_FILE, "truth": gen.TRUTH_FILE, "intra_subject_cora": synth.INTRA_FILE,
                   "corridors": synth.CORRIDORS_FILE},
-        "notes": synth.__doc__.split("\n\n")[1:4],
+        "notes": gen.__doc__.split("\n\n")[1:4],
     }
+    extra["generator"] = args.generator
+    if muscle and not args.no_calibrate:
+        extra["calibration"]["method"] += (f"; expected over seeds {settings.seed}-{settings.seed + args.calibration_seeds - 1}"
+                                           " (mean of the per-seed means)")
+    if muscle:
+        extra["calibration_check"] = {"calibration_seeds": report, "held_out_seeds": held_out,
+                                      "held_out_first_seed": settings.seed + HELD_OUT_OFFSET}
     with atomic_write(out / synth.SETTINGS_FILE) as fh:
         fh.write(synth.settings_json(settings, extra))
     with atomic_write(out / "README.md") as fh:
-        fh.write(_readme(settings, achieved, check))
+        fh.write(_readme(settings, achieved, check, args.generator, report))
     if not args.no_plots:
         from ..figures import plot_corridors, plot_trials
 
@@ -165,6 +241,10 @@ def _run(args: argparse.Namespace) -> int:
     for c in CONDITIONS:
         print(f"  {c:<20} {achieved[c]:8.3f} {PAPER_INTRA_SUBJECT_CORA_MEAN[c]:7.3f} "
               f"{achieved[c] - PAPER_INTRA_SUBJECT_CORA_MEAN[c]:+7.3f}  {settings.trial_scale[c]:.4g}")
+    if muscle:
+        _print_report(report, f"expected over the {args.calibration_seeds} calibration seeds")
+        _print_report(held_out, f"expected over {args.calibration_seeds} held-out seeds (from "
+                                f"{settings.seed + HELD_OUT_OFFSET})")
     print("check: preset (average subject) vs generated mean, exact CORA 0-1000 ms:")
     for c in CONDITIONS:
         v = check[c]
@@ -173,21 +253,69 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _readme(settings, achieved, check) -> str:
+HELD_OUT_OFFSET = 100_000
+
+#: (column, truth-row key) of the muscle generator's truth file.
+MUSCLE_TRUTH_COLUMNS = (
+    ("subject", "subject"), ("condition", "condition"), ("trial", "trial"),
+    ("strength_factor", "strength"), ("cocontraction", "cocontraction"),
+    ("holding_flexor_activation", "holding_flexor_activation"), ("reflex_gain", "reflex_gain"),
+    ("reflex_latency_short_s", "latency_short"), ("reflex_latency_long_s", "latency_long"),
+    ("long_to_short", "long_to_short"), ("spindle_velocity_weight_s", "velocity_weight"),
+    ("voluntary_gain_per_rad", "voluntary_gain"), ("voluntary_latency_s", "voluntary_latency"),
+    ("voluntary_tau_s", "voluntary_tau"), ("anticipation", "anticipation"),
+    ("anticipation_time_s", "anticipation_time"), ("anticipation_rise_s", "anticipation_rise"),
+    ("anticipation_decay_s", "anticipation_decay"), ("frame_phase_s", "frame_phase_s"),
+    ("trial_variation_scale", "trial_variation_scale"),
+)
+
+
+def _print_report(report, title) -> None:
+    print(f"calibration check (a), intra-subject CORA, {title}:")
+    print(f"  {'condition':<20} {'mean':>6} {'Table 2':>7} {'|d|<=.03':>8} {'sd':>6} {'Table 2':>7} {'|d|<=.05':>8}")
+    for c, v in report["cora"].items():
+        print(f"  {c:<20} {v['mean']:6.3f} {v['paper_mean']:7.3f} {_yes(abs(v['mean'] - v['paper_mean']) <= 0.03):>8} "
+              f"{v['sd']:6.3f} {v['paper_sd']:7.3f} {_yes(abs(v['sd'] - v['paper_sd']) <= 0.05):>8}")
+    print(f"calibration check (b), peak of the condition's mean trace vs the paper's model (its Table 3 parameters, "
+          f"docs/model.md §6), {title}:")
+    print(f"  {'condition':<20} {'peak mm':>8} {'paper':>8} {'diff':>6} {'time ms':>8} {'paper':>6} {'diff':>6}  within 20%")
+    for c, v in report["peaks"].items():
+        print(f"  {c:<20} {v['peak_m'] * 1e3:8.1f} {v['ref_peak_m'] * 1e3:8.1f} {v['peak_m'] / v['ref_peak_m'] - 1:+6.0%} "
+              f"{v['time_s'] * 1e3:8.0f} {v['ref_time_s'] * 1e3:6.0f} {v['time_s'] / v['ref_time_s'] - 1:+6.0%}  "
+              f"{_yes(v['ok'])}")
+
+
+def _yes(ok: bool) -> str:
+    return "yes" if ok else "NO"
+
+
+def _readme(settings, achieved, check, generator="pid", report=None) -> str:
     from ..elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN
 
+    if generator == "muscle":
+        origin = ("Generated by `jaxelbow synth --seed {} --out <this folder>` (the default muscle generator, "
+                  "docs/muscle.md) from a truth that is not the fitted model: a muscle-driven elbow on MuJoCo (six "
+                  "Hill-type muscles on the OpenSim arm26 paths; co-contraction, short- and long-latency stretch "
+                  "reflexes, a voluntary correction, anticipation with open eyes), per-subject and per-trial "
+                  "variation, Table 1 anthropometry, 30 frames/s video sampling with a random frame phase, "
+                  "digitisation noise.").format(settings.seed)
+        truth_row = ("| `truth_neural_control_SYNTHETIC.csv` | the neural control and strength behind each trial "
+                     "(no PID truth exists), frame phase, trial-variation scale |")
+    else:
+        origin = ("Generated by `jaxelbow synth --generator pid --seed {} --out <this folder>` from the PID model "
+                  "plus activation dynamics (per-subject and per-trial parameter variation around the paper's "
+                  "presets, Table 1 anthropometry, 30 frames/s video sampling with a random frame phase, "
+                  "digitisation noise).").format(settings.seed)
+        truth_row = "| `truth_parameters_SYNTHETIC.csv` | the truth behind each trial (SI), frame phase, trial-variation scale |"
     lines = [
         "# SYNTHETIC virtual volunteers (not measured data)",
         "",
-        "Generated by `jaxelbow synth --seed {} --out <this folder>` from a richer truth than the model a fit "
-        "uses (activation dynamics, per-subject and per-trial parameter variation around the paper's presets, "
-        "Table 1 anthropometry, 30 frames/s video sampling with a random frame phase, digitisation noise). "
-        "See `../README.md` for the formats and `settings.json` for every distribution.".format(settings.seed),
+        origin + " See `../README.md` for the formats and `settings.json` for every number.",
         "",
         "| file | content |",
         "|---|---|",
         "| `responses_SYNTHETIC.csv` | the trials, tidy long format (`subject, condition, trial, time_s, hand_y_mm`) |",
-        "| `truth_parameters_SYNTHETIC.csv` | the truth behind each trial (SI), frame phase, trial-variation scale |",
+        truth_row,
         "| `intra_subject_cora_SYNTHETIC.csv` | achieved Table 2: CORA of trial 2 vs trial 1 (+ mean, sd rows) |",
         "| `corridors_SYNTHETIC.csv` | per-condition mean, +/-1 SD, +/-2 SD over the 5 subjects, 1 ms grid 0-1000 ms |",
         "| `settings.json` | seed, all distributions, calibrated trial scales, achieved table, preset check |",
@@ -198,4 +326,15 @@ def _readme(settings, achieved, check) -> str:
     ]
     for c in CONDITIONS:
         lines.append(f"| {c} | {achieved[c]:.3f} | {PAPER_INTRA_SUBJECT_CORA_MEAN[c]:.3f} | {check[c]['vs_mean']:.3f} |")
+    if report is not None:
+        n = report["n_seeds"]
+        lines += ["", f"Calibration checks, expected over {n} seeds from {settings.seed} (`settings.json` also holds "
+                  f"the same checks on {n} held-out seeds):", "",
+                  "| condition | intra-subject CORA mean (Table 2) | SD (Table 2) | mean-trace peak mm (paper's model) "
+                  "| peak time ms (paper's model) |", "|---|---|---|---|---|"]
+        for c in CONDITIONS:
+            a, p = report["cora"][c], report["peaks"][c]
+            lines.append(f"| {c} | {a['mean']:.3f} ({a['paper_mean']:.3f}) | {a['sd']:.3f} ({a['paper_sd']:.3f}) | "
+                         f"{p['peak_m'] * 1e3:.1f} ({p['ref_peak_m'] * 1e3:.1f}) | {p['time_s'] * 1e3:.0f} "
+                         f"({p['ref_time_s'] * 1e3:.0f}) |")
     return "\n".join(lines) + "\n"

@@ -16,8 +16,9 @@ from .optimize import FitResult
 __all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warnings", "BOUND_FRACTION",
            "SCHEMA_VERSION", "provenance", "file_sha256", "read_truth", "json_safe"]
 
-#: fit.json layout version (docs/formats.md); 2 added intervals, provenance and the truth block
-SCHEMA_VERSION = 2
+#: fit.json layout version (docs/formats.md); 2 added intervals, provenance and the truth block; 3 the
+#: truth block's "kind" (pid | muscle) and the muscle generator's neural control
+SCHEMA_VERSION = 3
 
 #: a fitted quantity this close to a bound (share of its bound range) is flagged
 BOUND_FRACTION = 0.01
@@ -90,29 +91,68 @@ def file_sha256(path) -> str:
     return h.hexdigest()
 
 
+#: (truth-file column, key, label) of the muscle generator's neural control shown beside a fit.
+MUSCLE_TRUTH = (("cocontraction", "cocontraction", "co-contraction"),
+                ("holding_flexor_activation", "holding", "holding act."),
+                ("reflex_gain", "reflex_gain", "reflex gain"),
+                ("reflex_latency_short_s", "latency_short", "reflex short [s]"),
+                ("reflex_latency_long_s", "latency_long", "reflex long [s]"),
+                ("voluntary_latency_s", "voluntary_latency", "voluntary [s]"),
+                ("anticipation", "anticipation", "anticipation"))
+
+
 def read_truth(responses_path) -> dict | None:
-    """The generating values beside a SYNTHETIC responses file (``jaxelbow synth``'s truth file in
-    the same folder): {condition: {parameter: median over subjects and trials}} in SI, with the
-    generator's activation time constant under "activation_tau" (a mechanism the fitted model
-    lacks); None when there is no truth file."""
+    """What generated a SYNTHETIC responses file (``jaxelbow synth``'s truth file in the same folder):
+    ``{"kind": "pid", "conditions": {condition: {parameter: median}}}`` in SI for the PID generator
+    (with the activation time constant under "activation_tau", a mechanism the fitted model lacks),
+    ``{"kind": "muscle", ...}`` with the muscle generator's neural control (:data:`MUSCLE_TRUTH`;
+    there are no PID values to recover); medians over subjects and trials. None when there is no
+    truth file."""
     from pathlib import Path
 
-    from .._io import finite_number, read_csv_table
     from ..errors import InputError
     from ..synth import TRUTH_FILE
+    from ..synth_muscle import TRUTH_FILE as MUSCLE_FILE
     from ..elbow.model import FIT_PARAMS
 
-    path = Path(responses_path).parent / TRUTH_FILE
-    if not path.is_file():
+    folder = Path(responses_path).parent
+    if (folder / TRUTH_FILE).is_file() and (folder / MUSCLE_FILE).is_file():
+        raise InputError(f"{folder} holds truth files of both generators ({TRUTH_FILE}, {MUSCLE_FILE}); "
+                         "remove the stale one")
+    if (folder / TRUTH_FILE).is_file():
+        path = folder / TRUTH_FILE
+        header, rows = _truth_rows(path)
+        cols = {}
+        for name in (*FIT_PARAMS, "activation_tau"):
+            match = [i for i, h in enumerate(header) if h.startswith(f"truth_{name}_")]
+            if len(match) == 1:
+                cols[name] = match[0]
+        kind = "pid"
+    elif (folder / MUSCLE_FILE).is_file():
+        path = folder / MUSCLE_FILE
+        header, rows = _truth_rows(path)
+        cols = {key: header.index(col) for col, key, _ in MUSCLE_TRUTH if col in header}
+        kind = "muscle"
+    else:
         return None
+    return {"kind": kind, "file": str(path), "statistic": "median over subjects and trials",
+            "conditions": _medians(path, header, rows, cols)}
+
+
+def _truth_rows(path):
+    from .._io import read_csv_table
+    from ..errors import InputError
+
     header, rows = read_csv_table(path, ["condition"], empty="the truth file is empty")
     if not rows:
         raise InputError(f"{path}: the truth file has a header but no data rows")
-    cols = {}
-    for name in (*FIT_PARAMS, "activation_tau"):
-        match = [i for i, h in enumerate(header) if h.startswith(f"truth_{name}_")]
-        if len(match) == 1:
-            cols[name] = match[0]
+    return header, rows
+
+
+def _medians(path, header, rows, cols) -> dict:
+    from .._io import finite_number
+    from ..errors import InputError
+
     ci = header.index("condition")
     values: dict = {}
     for n, r in rows:
@@ -120,8 +160,41 @@ def read_truth(responses_path) -> dict | None:
             raise InputError(f"{path}, line {n}: {len(r)} cells, the header has {len(header)}")
         vals = {k: finite_number(f"{path}, line {n}", header[i], r[i]) for k, i in cols.items()}
         values.setdefault(r[ci], []).append(vals)
-    out = {c: {k: float(np.median([v[k] for v in rs])) for k in cols} for c, rs in values.items()}
-    return {"file": str(path), "statistic": "median over subjects and trials", "conditions": out}
+    return {c: {k: float(np.median([v[k] for v in rs])) for k in cols} for c, rs in values.items()}
+
+
+def _muscle_truth_lines(result, truth) -> list[str]:
+    """The muscle generator's neural control beside the fitted PID: no value to recover, but the
+    fitted latency and gain ratio can be set beside the generator's reflex latencies and levels."""
+    conds = [c for c in result.params if c in truth["conditions"]]
+    t = truth["conditions"]
+    lines = ["", "the SYNTHETIC data come from the muscle-driven generator (docs/muscle.md): there is no PID truth. "
+             "Its neural control (truth file, median over subjects and trials):"]
+    keys = [(k, lab) for _, k, lab in MUSCLE_TRUTH if any(k in t[c] for c in conds)]
+    rows = [["condition", *(lab for _, lab in keys)]]
+    rows += [[c, *(f"{t[c][k]:.3g}" if k in t[c] else "-" for k, _ in keys)] for c in conds]
+    lines += _columns(rows, "l" + "r" * len(keys))
+    fitted = {c: result.params[c] for c in conds}
+    closed = [c for c in conds if c.startswith("closed") and float(fitted[c].latency) > 0]
+    if closed:
+        c = closed[0]
+        lines.append(f"  fitted latency ({c}) {float(fitted[c].latency) * 1e3:.0f} ms vs the generator's reflex "
+                     f"latencies {t[c].get('latency_short', float('nan')) * 1e3:.0f} / "
+                     f"{t[c].get('latency_long', float('nan')) * 1e3:.0f} ms and voluntary "
+                     f"{t[c].get('voluntary_latency', float('nan')) * 1e3:.0f} ms")
+    pairs = [(a, b) for a, b in (("open_eye_tensed", "open_eye_relaxed"), ("closed_eye_tensed", "closed_eye_relaxed"))
+             if a in conds and b in conds]
+    def ratio(x, y):
+        return x / y if y > 0 else float("nan")
+
+    nan = float("nan")
+    for a, b in pairs:
+        kp = ratio(float(fitted[b].kp), float(fitted[a].kp))
+        rg = ratio(t[b].get("reflex_gain", nan), t[a].get("reflex_gain", nan))
+        cc = ratio(t[b].get("cocontraction", nan), t[a].get("cocontraction", nan))
+        lines.append(f"  K_p {b} / {a}: fitted {kp:.2f}; the generator's reflex gain ratio {rg:.2f}, "
+                     f"co-contraction ratio {cc:.2f}")
+    return lines
 
 
 def json_safe(obj):
@@ -286,7 +359,9 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
     rows += [[c, *(f"{getattr(p, n):.4g}" for n in FIT_PARAMS)] for c, p in result.params.items()]
     rows.append(["(units)", *(PARAM_UNITS[n] for n in FIT_PARAMS)])
     lines += _columns(rows, "l" + "r" * len(FIT_PARAMS))
-    if truth is not None:
+    if truth is not None and truth.get("kind") == "muscle":
+        lines += _muscle_truth_lines(result, truth)
+    elif truth is not None:
         conds = [c for c in result.params if c in truth["conditions"]]
         tau = [truth["conditions"][c].get("activation_tau") for c in conds]
         lines.append("")

@@ -340,9 +340,11 @@ def plot_population(path, results: dict, corridors: dict | None, *, reference_la
         ax.plot(tm, p.inner_upper * 1e3, color="C0", ls="--", lw=1)
         ax.plot(tm, p.outer_lower * 1e3, color="C1", ls=":", lw=1.2, label="predicted ± 2 SD")
         ax.plot(tm, p.outer_upper * 1e3, color="C1", ls=":", lw=1.2)
-        sh = e["shares"]["peak_mm"]
         title = CONDITION_LABELS[cond]
-        sub = f"peak-drop variance: anthropometry {sh['anthropometry']:.0%}, control {sh['control']:.0%}"
+        sub = e.get("subtitle", "")
+        if "shares" in e:
+            sh = e["shares"]["peak_mm"]
+            sub = f"peak-drop variance: anthropometry {sh['anthropometry']:.0%}, control {sh['control']:.0%}"
         if "cora_vs_test" in e:
             sub += f"; CORA(pred. mean) {e['cora_vs_test']:.3f}"
         ax.set_title(f"{title}\n{sub}", fontsize=9)
@@ -355,9 +357,11 @@ def plot_population(path, results: dict, corridors: dict | None, *, reference_la
     for ax in list(axes.flat)[len(conds):]:
         ax.set_visible(False)
     axes.flat[0].legend(fontsize=7, loc="lower right")
-    n = results["distribution"]["n_subjects"]
     what = "" if corridors is None else " vs test corridors" + (f" ({reference_label})" if reference_label else "")
-    fig.suptitle(f"Population of {n} sampled subjects x control parameters{what}")
+    if "title" in results:
+        fig.suptitle(results["title"] + what)
+    else:
+        fig.suptitle(f"Population of {results['distribution']['n_subjects']} sampled subjects x control parameters{what}")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)

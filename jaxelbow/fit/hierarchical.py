@@ -1,0 +1,397 @@
+"""A hierarchical inter-subject fit: per-subject parameters drawn from a population (docs/fitting.md).
+
+Model. Every subject s has its own free quantities of the fit's structure; in the fit's
+unconstrained coordinate u (log-logistic within the bounds for quantities with a positive lower
+bound, logistic otherwise: :mod:`jaxelbow.fit.transforms`) they are drawn from a population
+Normal, u_s ~ N(μ, diag(τ²)): log-normal-like for the dampings and factors, logit-normal within the
+bounds for the latencies and gains. The subject's raw samples (every trial, every condition, at
+the recorded times, simulated with the subject's own anthropometry) carry Gaussian noise with one
+SD per condition, shared by the subjects. The structure (shared parameters, the relaxed factor
+and so on) is the fit's, applied per subject.
+
+Estimation. The population mean μ, spreads τ and noise SDs maximise the marginal likelihood with
+the subject parameters integrated out by a Laplace approximation, found by EM (the Laplace-EM of
+nonlinear mixed-effects software): the E-step finds each subject's conditional mode û_s and
+covariance C_s (Levenberg–Marquardt, Gauss–Newton precision JᵀWJ + Ω⁻¹; all subjects one batch);
+the M-step sets μ = mean û_s, τ² = mean[(û_s − μ)² + diag C_s] and σ_c² = [RSS_c + tr(J C Jᵀ)_c]/N_c.
+It stops when μ and τ change by less than 1e-3 (in u) from one step to the next.
+
+Intervals (stated approximations). A subject's value: û_s ± z √C_s,jj. The population mean:
+μ ± t_{S−1} (Σ 1/(τ² + v_s))^(−1/2), with v_s the variances of the independent per-subject
+estimates (the random-effects weights of a meta-analysis: wide where a subject's own data do not
+determine the quantity). The spread: from χ²_{S−1} (τ² is the maximum-likelihood estimate, divisor S),
+[τ √(S/χ²_{0.975}), τ √(S/χ²_{0.025})],
+when the subjects' own data carry at least half of τ² (1 − mean C_s,jj / τ² ≥ 0.5); otherwise τ is
+mostly the prior's and the interval is reported as (0, open). A quantity with an open spread, or a
+mean interval over half the bound range in the search coordinate, is flagged "not determined".
+All values are shown in physical units through the bounds; τ stays in u.
+
+Start: every subject fitted on its own (the fit's flat prior on the bounds) three times, the noise
+SDs re-estimated from those fits' residuals after each round (a first guess from the pooled values); μ and τ start at the mean and SD (at least
+0.1) of these independent estimates.
+
+Shrinkage. Beside it, every subject is fitted on its own again (the same likelihood with the fit's
+flat prior on the bounds and the population fit's noise SDs). For each quantity the table gives the spread
+of the independent estimates over subjects and of the hierarchical ones: where a subject's own
+data determine a value, the two agree; where they do not, the hierarchical estimates are pulled to
+the population mean.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..errors import InputError
+from .optimize import FitResult
+from .transforms import to_bounded
+from .uncertainty import LEVEL, _lm, _unconstrained
+
+__all__ = ["Hierarchical", "hierarchical_fit", "population_volunteers"]
+
+
+@dataclass
+class Hierarchical:
+    """The result of :func:`hierarchical_fit` (SI; u = the fit's unconstrained coordinate)."""
+
+    names: list
+    units: dict
+    bounds: dict
+    subjects: list
+    mean: dict  # population median in physical units (to_bounded(μ))
+    mean_interval: dict
+    spread_u: dict  # τ
+    spread_interval_u: dict
+    range68: dict  # to_bounded(μ ± τ): the middle 68 % of the population
+    subject_values: dict  # {subject: {name: value}}
+    subject_intervals: dict
+    independent_values: dict
+    independent_intervals: dict
+    independent_spread_u: dict  # SD over subjects of the independent estimates in u
+    hierarchical_spread_u: dict  # SD over subjects of the hierarchical estimates in u
+    noise_sd: dict
+    undetermined: list  # quantities whose population mean or spread the data do not determine
+    mean_undetermined: list  # ... whose mean interval spans over half the bound range (search coordinate)
+    spread_undetermined: list  # ... whose spread is mostly the prior's (interval open)
+    iterations: int
+    converged: bool
+    level: float
+    mu_u: np.ndarray = field(repr=False)
+    tau_u: np.ndarray = field(repr=False)
+    warnings: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        def num(d):
+            return {k: ([None if x is None else float(x) for x in v] if isinstance(v, (tuple, list)) else float(v))
+                    for k, v in d.items()}
+
+        return {
+            "method": "Laplace-EM: per-subject parameters u_s ~ N(mu, diag(tau^2)) in the fit's unconstrained "
+                      "coordinates, marginal likelihood by Laplace, EM; intervals: subject mode +/- z sqrt(C); mean "
+                      "+/- t (sum 1/(tau^2 + v_s))^-1/2 with v_s the independent estimates' variances; spread "
+                      "tau sqrt(S/chi2(S-1)) where the data carry >= half of tau^2, else (0, open)",
+            "level": self.level, "iterations": self.iterations, "converged": self.converged,
+            "subjects": [int(s) for s in self.subjects], "units": dict(self.units),
+            "population_mean": num(self.mean), "population_mean_interval": num(self.mean_interval),
+            "population_spread_u": num(self.spread_u), "population_spread_interval_u": num(self.spread_interval_u),
+            "population_range68": num(self.range68), "undetermined": list(self.undetermined),
+            "mean_undetermined": list(self.mean_undetermined), "spread_undetermined": list(self.spread_undetermined),
+            "subject_values": {str(s): num(v) for s, v in self.subject_values.items()},
+            "subject_intervals": {str(s): num(v) for s, v in self.subject_intervals.items()},
+            "independent_values": {str(s): num(v) for s, v in self.independent_values.items()},
+            "independent_intervals": {str(s): num(v) for s, v in self.independent_intervals.items()},
+            "independent_spread_u": num(self.independent_spread_u),
+            "hierarchical_spread_u": num(self.hierarchical_spread_u),
+            "noise_sd_m": num(self.noise_sd), "warnings": list(self.warnings),
+        }
+
+
+class _SubjectsProblem:
+    """The per-subject likelihood of every subject at once (batch = subjects), duck-typed for
+    :func:`jaxelbow.fit.uncertainty._lm`: residuals on padded per-subject samples, a Gaussian
+    population prior (or the flat prior on the bounds with ``population=None``)."""
+
+    def __init__(self, result: FitResult, samples, subjects: Mapping, protocol):
+        from ..elbow.anthropometry import Subject
+
+        st = result.structure
+        self.free = [q.name for q in st.free_quantities]
+        self.bounds = [tuple(map(float, result.bounds[n])) for n in self.free]
+        fixed = {k: v for k, v in result.values.items() if k not in self.free}
+        self.conds = list(st.conditions)
+        ids = sorted({int(s) for c in self.conds for s in samples.data[c][4]})
+        missing = [s for s in ids if s not in subjects]
+        if missing:
+            raise InputError(f"subject {missing[0]} of the data has no anthropometry")
+        self.ids = ids
+        per = []
+        for s in ids:
+            t, y, ci = [], [], []
+            for j, c in enumerate(self.conds):
+                _, tc, yc, _, sc = samples.data[c]
+                keep = sc == s
+                t.append(tc[keep])
+                y.append(yc[keep])
+                ci.append(np.full(int(keep.sum()), j))
+            per.append(tuple(np.concatenate(a) for a in (t, y, ci)))
+        n_max = max(p[0].size for p in per)
+        S = len(ids)
+        self.t = np.zeros((S, n_max))
+        self.y = np.zeros((S, n_max))
+        self.ci = np.zeros((S, n_max), int)
+        self.w = np.zeros((S, n_max))
+        for k, (t, y, ci) in enumerate(per):
+            n = t.size
+            self.t[k, :n], self.y[k, :n], self.ci[k, :n], self.w[k, :n] = t, y, ci, 1.0
+            self.t[k, n:] = t[-1] if n else 0.0
+        self.onehot = np.stack([(self.ci == j) & (self.w > 0) for j in range(len(self.conds))], -1).astype(float)
+        self.n_per_condition = self.onehot.sum((0, 1))
+        H = jnp.asarray([float(subjects[s].height_m) for s in ids])
+        M = jnp.asarray([float(subjects[s].forearm_hand_kg) for s in ids])
+        grid = jnp.asarray(np.arange(protocol.n_outputs) * protocol.output_dt)
+        chan = {c: samples.data[c][0] for c in self.conds}
+        free, bounds, model = self.free, self.bounds, st.model
+        conds = self.conds
+
+        def residual(u, h, m, t, y, ci):
+            vals = dict(fixed, **{k: to_bounded(u[i], *bounds[i]) for i, k in enumerate(free)})
+            sim = model.simulate_channels(st.params(vals), Subject(h, m), protocol)
+            rows = jnp.stack([jnp.interp(t, grid, sim[chan[c]][j]) for j, c in enumerate(conds)])
+            return jnp.take_along_axis(rows, ci[None, :], axis=0)[0] - y
+
+        def one(u, h, m, t, y, ci):
+            return residual(u, h, m, t, y, ci), jax.jacfwd(residual)(u, h, m, t, y, ci)
+
+        data = (H, M, jnp.asarray(self.t), jnp.asarray(self.y), jnp.asarray(self.ci))
+        batched = jax.jit(jax.vmap(one))
+        self.res_jac_batch = lambda u: batched(u, *data)
+        self.inv_var = np.ones(len(self.conds))
+        self.population = None  # (mu, tau) or None for the flat prior
+
+    def _ws(self):
+        return self.w * (self.onehot @ self.inv_var)
+
+    def objective(self, u, r):
+        F = 0.5 * np.sum(self._ws() * r * r, axis=-1)
+        if self.population is None:
+            return F + np.sum(np.logaddexp(0, u) + np.logaddexp(0, -u), axis=-1)
+        mu, tau = self.population
+        return F + 0.5 * np.sum(((u - mu) / tau) ** 2, axis=-1)
+
+    def normal_equations(self, u, r, J):
+        ws = self._ws()
+        g = np.einsum("bi,bi,bij->bj", ws, r, J)
+        H = np.einsum("bi,bij,bik->bjk", ws, J, J)
+        n = u.shape[-1]
+        if self.population is None:
+            s = 1 / (1 + np.exp(-u))
+            return g + (2 * s - 1), H + np.einsum("bj,jk->bjk", 2 * s * (1 - s), np.eye(n))
+        mu, tau = self.population
+        return g + (u - mu) / tau ** 2, H + np.diag(1 / tau ** 2)[None]
+
+
+def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects: Mapping | None = None, *,
+                     protocol=None, level: float = LEVEL, max_iter: int = 100, tol: float = 1e-3,
+                     progress: bool = True) -> Hierarchical:
+    """Fit the population model (module docstring) to every subject of ``responses``, starting
+    from the pooled fit ``result`` (its structure, bounds and values). ``subjects``: {id: Subject}
+    (default Table 1). Needs at least 2 subjects."""
+    from scipy.stats import chi2, norm, t as student
+
+    from ..elbow.anthropometry import load_subjects
+    from .._io import progress as progress_bar
+    from .uncertainty import samples_from_responses
+
+    if not (isinstance(level, float) and 0 < level < 1):
+        raise InputError(f"level={level!r} must lie between 0 and 1")
+    if not (isinstance(max_iter, int) and max_iter >= 1):
+        raise InputError(f"max_iter={max_iter!r} must be an integer >= 1")
+    samples = samples_from_responses(responses, {c: references[c] for c in result.structure.conditions})
+    ids = sorted({int(s) for d in samples.data.values() for s in d[4]})
+    if len(ids) < 2:
+        raise InputError(f"{responses.source}: a population fit needs at least 2 subjects (the data have {len(ids)})")
+    subjects = dict(load_subjects() if subjects is None else subjects)
+    model = result.structure.model
+    protocol = model.default_protocol if protocol is None else protocol
+    with jax.enable_x64(True):
+        prob = _SubjectsProblem(result, samples, subjects, protocol)
+        names, bnds = prob.free, prob.bounds
+        S = len(prob.ids)
+        u_pool = _unconstrained(result.values, names, bnds)
+        u = np.tile(u_pool, (S, 1))
+        # independent per-subject fits (flat prior); the noise SDs re-estimated from their residuals
+        # (the pooled fit's residuals hold the differences between people, far above the noise)
+        def noise_from(r):
+            rss = np.einsum("si,sic->c", prob.w * r * r, prob.onehot)
+            prob.inv_var = prob.n_per_condition / np.maximum(rss, 1e-300)
+
+        u_ind = u
+        noise_from(np.asarray(prob.res_jac_batch(jnp.asarray(u_ind))[0]))  # a first guess from the pooled values
+        for _ in range(3):
+            u_ind, _, _, conv_ind, r, _ = _lm(prob, u_ind, batch=True, max_iter=60)
+            noise_from(r)
+        mu = u_ind.mean(0)
+        tau = np.maximum(np.std(u_ind, axis=0), 0.1)
+        uh = u_ind.copy()
+        converged = False
+        it = 0
+        bar = progress_bar(total=max_iter, desc="population fit", unit="EM step", enabled=progress, leave=False)
+        for it in range(1, max_iter + 1):
+            prob.population = (mu, tau)
+            uh, _, _, _, r, J = _lm(prob, uh, batch=True, max_iter=30)
+            _, H = prob.normal_equations(uh, r, J)
+            C = _inverse_batch(H)
+            mu_new = uh.mean(0)
+            tau_new = np.sqrt(np.maximum(np.mean((uh - mu_new) ** 2 + np.diagonal(C, axis1=1, axis2=2), 0), 1e-8))
+            tr = np.einsum("sij,sjk,sik->si", J, C, J)  # per sample: J_i C J_iᵀ
+            rss = np.einsum("si,sic->c", prob.w * (r * r + tr), prob.onehot)
+            prob.inv_var = prob.n_per_condition / np.maximum(rss, 1e-300)
+            delta = max(np.max(np.abs(mu_new - mu)), np.max(np.abs(tau_new - tau)))
+            mu, tau = mu_new, tau_new
+            bar.update(1)
+            if delta < tol:
+                converged = True
+                break
+        bar.close()
+        prob.population = (mu, tau)
+        uh, _, _, conv_h, r, J = _lm(prob, uh, batch=True, max_iter=30)
+        _, H = prob.normal_equations(uh, r, J)
+        C = _inverse_batch(H)
+        # the independent fits again at the population fit's noise SDs, for the comparison and the
+        # intervals of the population mean and spread
+        prob.population = None
+        u_ind, _, _, conv_ind, r_ind, J_ind = _lm(prob, u_ind, batch=True, max_iter=60)
+        _, H_ind = prob.normal_equations(u_ind, r_ind, J_ind)
+        C_ind = _inverse_batch(H_ind)
+
+    z = float(norm.ppf((1 + level) / 2))
+    tq = float(student.ppf((1 + level) / 2, S - 1))
+    lo_c, hi_c = float(chi2.ppf((1 - level) / 2, S - 1)), float(chi2.ppf((1 + level) / 2, S - 1))
+    v_ind = np.diagonal(C_ind, axis1=1, axis2=2)
+    # the share of tau^2 that the subjects' own data carry (1 - mean posterior variance / tau^2)
+    info = 1 - np.mean(np.diagonal(C, axis1=1, axis2=2), 0) / tau ** 2
+    mean_u, spread_u = [], []
+    for j in range(len(names)):
+        w = 1 / (tau[j] ** 2 + v_ind[:, j])
+        se = 1 / math.sqrt(w.sum())
+        mean_u.append((mu[j] - tq * se, mu[j] + tq * se))
+        if info[j] >= 0.5:
+            # tau^2 is the ML (divisor S) estimate: S tau^2 / tau_true^2 ~ chi2(S - 1)
+            spread_u.append((float(tau[j] * math.sqrt(S / hi_c)), float(tau[j] * math.sqrt(S / lo_c))))
+        else:  # the spread is mostly the prior's: the data cannot say how much people differ
+            spread_u.append((0.0, None))
+    def phys(x, j):  # to_bounded in float64 (outside the x64 block jnp would round to float32)
+        lo, hi = bnds[j]
+        sg = _sig(float(x))
+        return math.exp(math.log(lo) + (math.log(hi) - math.log(lo)) * sg) if lo > 0 else lo + (hi - lo) * sg
+
+    units = {q.name: q.unit for q in result.structure.free_quantities}
+    out = Hierarchical(
+        names=names, units=units, bounds={k: b for k, b in zip(names, bnds)}, subjects=prob.ids,
+        mean={k: phys(mu[j], j) for j, k in enumerate(names)},
+        mean_interval={k: (phys(mean_u[j][0], j), phys(mean_u[j][1], j)) for j, k in enumerate(names)},
+        spread_u={k: float(tau[j]) for j, k in enumerate(names)},
+        spread_interval_u={k: spread_u[j] for j, k in enumerate(names)},
+        undetermined=[k for j, k in enumerate(names)
+                      if _sig(mean_u[j][1]) - _sig(mean_u[j][0]) > 0.5 or spread_u[j][1] is None],
+        mean_undetermined=[k for j, k in enumerate(names) if _sig(mean_u[j][1]) - _sig(mean_u[j][0]) > 0.5],
+        spread_undetermined=[k for j, k in enumerate(names) if spread_u[j][1] is None],
+        range68={k: (phys(mu[j] - tau[j], j), phys(mu[j] + tau[j], j)) for j, k in enumerate(names)},
+        subject_values={s: {k: phys(uh[i, j], j) for j, k in enumerate(names)} for i, s in enumerate(prob.ids)},
+        subject_intervals={s: {k: (phys(uh[i, j] - z * math.sqrt(C[i, j, j]), j),
+                                   phys(uh[i, j] + z * math.sqrt(C[i, j, j]), j)) for j, k in enumerate(names)}
+                           for i, s in enumerate(prob.ids)},
+        independent_values={s: {k: phys(u_ind[i, j], j) for j, k in enumerate(names)} for i, s in enumerate(prob.ids)},
+        independent_intervals={s: {k: (phys(u_ind[i, j] - z * math.sqrt(C_ind[i, j, j]), j),
+                                       phys(u_ind[i, j] + z * math.sqrt(C_ind[i, j, j]), j)) for j, k in enumerate(names)}
+                               for i, s in enumerate(prob.ids)},
+        independent_spread_u={k: float(np.std(u_ind[:, j], ddof=1)) for j, k in enumerate(names)},
+        hierarchical_spread_u={k: float(np.std(uh[:, j], ddof=1)) for j, k in enumerate(names)},
+        noise_sd={c: float(1 / math.sqrt(v)) for c, v in zip(prob.conds, prob.inv_var)},
+        iterations=it, converged=converged, level=level, mu_u=mu, tau_u=tau,
+    )
+    if not converged:
+        out.warnings.append(f"the population fit did not converge in {max_iter} EM steps (last change {delta:.2g})")
+    bad = [s for s, ok in zip(prob.ids, conv_h) if not ok]
+    if bad:
+        out.warnings.append(f"the conditional modes of subject(s) {', '.join(map(str, bad))} did not converge")
+    bad = [s for s, ok in zip(prob.ids, conv_ind) if not ok]
+    if bad:
+        out.warnings.append(f"the independent fits of subject(s) {', '.join(map(str, bad))} did not converge")
+    return out
+
+
+def _inverse_batch(H):
+    """Inverse of each symmetric precision in a (B, n, n) batch, eigenvalues floored (as
+    :func:`jaxelbow.fit.uncertainty._inverse`): a flat direction gets a large, finite variance."""
+    w, V = np.linalg.eigh((H + np.swapaxes(H, -1, -2)) / 2)
+    w = np.maximum(w, 1e-12 * np.maximum(w.max(-1, keepdims=True), 1e-300))
+    return (V / w[..., None, :]) @ np.swapaxes(V, -1, -2)
+
+
+def _sig(u: float) -> float:
+    return 1 / (1 + math.exp(-u))
+
+
+def population_volunteers(mean: Mapping[str, float], spread_u: Mapping[str, float], *, structure: str = "paper",
+                          n_subjects: int = 30, n_trials: int = 2, noise_sd: float = 0.0015, seed: int = 0,
+                          conditions=None, frame_rate: float = 30.0, sim_dt: float = 0.001):
+    """SYNTHETIC responses from the hierarchical model itself: per subject u_s = u(mean) + spread_u · z
+    (z standard normal, in the structure's unconstrained coordinates and default bounds), the
+    structure's PID model, the average subject, 30 frames/s video with noise. The recovery case
+    for :func:`hierarchical_fit` (pass it ``subjects={s: AVERAGE_SUBJECT for s in values}``: these
+    subjects are not Table 1's). Returns (ResponseSet, {subject: values})."""
+    from ..errors import check_nonnegative, check_positive
+
+    for name, n in (("n_subjects", n_subjects), ("n_trials", n_trials)):
+        if not (isinstance(n, int) and n >= 1):
+            raise InputError(f"{name}={n!r} must be an integer >= 1")
+    check_nonnegative("noise_sd", noise_sd)
+    check_positive("frame_rate", frame_rate)
+    from ..dataset import ResponseSet
+    from ..elbow.model import ELBOW
+    from ..elbow.protocol import Protocol
+    from ..synth import _video
+    from .structure import make_structure
+
+    st = make_structure(ELBOW, structure)
+    conds = list(st.conditions if conditions is None else conditions)
+    free = [q for q in st.free_quantities]
+    names = [q.name for q in free]
+    unknown = [k for k in (*mean, *spread_u) if k not in names]
+    if unknown:
+        raise InputError(f"{unknown[0]!r} is not a free quantity of the {structure!r} structure")
+    orphan = [k for k in spread_u if k not in mean]
+    if orphan:
+        raise InputError(f"spread_u[{orphan[0]!r}] has no mean value")
+    bad = [c for c in conds if c not in st.conditions]
+    if bad:
+        raise InputError(f"unknown condition {bad[0]!r}; valid: {', '.join(st.conditions)}")
+    bounds = {q.name: tuple(map(float, q.bounds)) for q in free}
+    rng = np.random.default_rng(seed)
+    duration = round(math.ceil((1.0 + 2.0 / frame_rate) * 10) / 10, 6)
+    protocol = Protocol(duration=duration, dt=sim_dt, output_dt=sim_dt)
+    values = {}
+    traces = {}
+    with jax.enable_x64(True):
+        for s in range(1, n_subjects + 1):
+            v = {}
+            for k in mean:
+                u0 = _unconstrained({k: mean[k]}, [k], [bounds[k]])[0]
+                v[k] = float(to_bounded(jnp.asarray(u0 + spread_u.get(k, 0.0) * rng.standard_normal()), *bounds[k]))
+            values[s] = v
+            y = np.asarray(ELBOW.simulate_channels(st.params(v), ELBOW.default_subject, protocol)["hand_y"], float)
+            t_sim = np.arange(y.shape[-1]) * sim_dt
+            for j, c in enumerate(st.conditions):
+                if c not in conds:
+                    continue
+                for tr in range(1, n_trials + 1):
+                    phase = rng.uniform(0, 1 / frame_rate)
+                    noise = noise_sd * rng.standard_normal(int(frame_rate * 1.2) + 3)
+                    traces[(s, c, tr)] = _video(t_sim, y[j], phase, frame_rate, noise)
+    return ResponseSet.from_traces(traces, f"<SYNTHETIC: the {structure} structure's PID model, population>"), values

@@ -1,0 +1,101 @@
+"""The hierarchical inter-subject fit (issue 11 §4): recovery on data from the population model itself,
+shrinkage of what a subject's own data do not determine, bad input."""
+
+import pytest
+
+from jaxelbow.elbow.anthropometry import AVERAGE_SUBJECT
+from jaxelbow.elbow.model import ELBOW
+from jaxelbow.errors import InputError
+from jaxelbow.fit import fit, make_structure
+from jaxelbow.fit.hierarchical import hierarchical_fit, population_volunteers
+from jaxelbow.reference import references_from_responses
+
+CONDS = ("closed_eye_tensed", "closed_eye_relaxed")
+#: the generating population: medians and spreads (in the fit's unconstrained coordinate u)
+MEAN = {"k": 2.0, "c_tensed": 1.5, "c_ext_relaxed": 0.5, "kp_closed": 50.0, "ki": 15.0,
+        "relaxed_gain_factor": 0.35, "latency_closed": 0.03}
+SPREAD = {"kp_closed": 0.3, "relaxed_gain_factor": 0.3, "latency_closed": 0.3, "c_tensed": 0.3}
+
+
+@pytest.fixture(scope="module")
+def population():
+    data, truth = population_volunteers(MEAN, SPREAD, n_subjects=30, seed=4, conditions=CONDS)
+    refs = references_from_responses(data, ELBOW.default_protocol)
+    st = make_structure(ELBOW, "paper", CONDS)
+    pooled = fit(refs, st, starts=4, max_steps=60, seed=0, progress=False)
+    subjects = {s: AVERAGE_SUBJECT for s in truth}
+    h = hierarchical_fit(pooled, data, refs, subjects, progress=False)
+    return h, truth
+
+
+def test_population_means_and_spreads_are_recovered(population):
+    h, truth = population
+    assert h.converged and len(h.subjects) == 30
+    for k, v in MEAN.items():
+        if k in ("k", "ki"):
+            continue  # documented misses (docs/fitting.md): both lean away from the generating value
+        assert k not in h.mean_undetermined, k
+        lo, hi = h.mean_interval[k]
+        assert lo <= v <= hi, (k, v, h.mean[k], (lo, hi))
+    for k, tau in SPREAD.items():
+        lo, hi = h.spread_interval_u[k]
+        assert lo <= tau <= hi, (k, tau, h.spread_u[k], (lo, hi))
+        assert k not in h.undetermined
+    # people do not differ in stiffness, relaxed damping or K_i here, and the data cannot say that
+    # they do not: the spreads are flagged
+    assert set(h.spread_undetermined) == {"k", "c_ext_relaxed", "ki"}
+    assert all(h.spread_interval_u[k][1] is None for k in h.spread_undetermined)
+
+
+def test_shrinks_what_a_subject_does_not_determine(population):
+    """K_p and the relaxed factor of each subject are well determined by its own traces: hierarchical
+    and independent estimates spread alike. Stiffness, relaxed extension damping and K_i, which the
+    generating population holds equal for everyone and each subject's data pin down poorly, are
+    pulled to the population median."""
+    h, _ = population
+    for k in ("kp_closed", "relaxed_gain_factor"):
+        assert h.hierarchical_spread_u[k] == pytest.approx(h.independent_spread_u[k], rel=0.25), k
+    for k in ("k", "c_ext_relaxed", "ki"):
+        assert h.hierarchical_spread_u[k] < 0.5 * h.independent_spread_u[k], k
+
+
+def test_one_subject_is_refused(tmp_path, capsys):
+    from jaxelbow.cli import main
+    from jaxelbow.dataset import ResponseSet, write_responses
+
+    data, _ = population_volunteers(MEAN, {}, n_subjects=2, seed=1, conditions=CONDS)
+    refs = references_from_responses(data, ELBOW.default_protocol)
+    one = ResponseSet.from_traces({k: v for k, v in data.items() if k[0] == 1}, "<one subject>")
+    st = make_structure(ELBOW, "paper", CONDS)
+    pooled = fit(refs, st, starts=1, max_steps=1, progress=False)
+    with pytest.raises(InputError, match="at least 2 subjects"):
+        hierarchical_fit(pooled, one, refs, {1: AVERAGE_SUBJECT}, progress=False)
+    write_responses(tmp_path / "one_SYNTHETIC.csv", one)
+    rc = main(["population", "--fit", "--reference", str(tmp_path / "one_SYNTHETIC.csv"), "--out", str(tmp_path / "o")])
+    assert rc == 2 and "at least 2 subjects" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_population_fit_command(tmp_path, capsys):
+    """The CLI end to end on three synthetic subjects of the shipped data, two conditions."""
+    import json
+
+    from jaxelbow.cli import main
+    from jaxelbow.dataset import read_responses, write_responses
+    from jaxelbow.resources import default_dataset
+
+    data = read_responses(default_dataset() / "responses_SYNTHETIC.csv")
+    three = type(data).from_traces({k: v for k, v in data.items() if k[0] <= 3}, "<three subjects>")
+    write_responses(tmp_path / "three_SYNTHETIC.csv", three)
+    out = tmp_path / "pop"
+    rc = main(["population", "--fit", "--reference", str(tmp_path / "three_SYNTHETIC.csv"), "--starts", "2",
+               "--conditions", *CONDS, "--out", str(out), "--no-progress"])
+    text = capsys.readouterr().out
+    assert rc == 0 and "fitted to SYNTHETIC virtual volunteers" in text and "population fit: 3 subjects" in text
+    doc = json.loads((out / "population_fit.json").read_text())
+    assert doc["subjects"] == [1, 2, 3] and set(doc["population_mean"]) == set(MEAN)
+    for k, (lo, hi) in doc["population_spread_interval_u"].items():
+        assert lo >= 0 and (hi is None or hi > lo)
+    assert (out / "population_fit_subjects.csv").read_text().startswith("# SYNTHETIC")
+    assert (out / "fig3_population_fit.png").stat().st_size > 10_000
+    assert main(["population", "--fit", "--cv", "0.3", "--out", str(tmp_path / "x")]) == 2
