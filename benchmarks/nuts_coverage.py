@@ -1,0 +1,95 @@
+"""Coverage of the NUTS (and Laplace) intervals on data from exactly the fitted model.
+
+``--datasets`` SYNTHETIC datasets from the paper structure's own PID model with known values
+(``jaxelbow.synth.structured_volunteers``: 5 subjects × 4 conditions × 2 trials, 30 frames/s, 1.5 mm
+noise, one seed each); on each, the CORA fit (``--starts`` starts), the Laplace intervals and a NUTS
+posterior (``--chains`` × ``--draws`` after ``--warmup``). Counted: how many of the datasets' 95 %
+intervals cover each generating value, against the binomial range a nominal 95 % coverage gives
+(the central 95 % of Binomial(datasets, 0.95)). Writes ``benchmarks/results/nuts_coverage.json``.
+
+    python benchmarks/nuts_coverage.py [--datasets 8] [--chains 2] [--warmup 150] [--draws 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import jax  # noqa: E402
+from scipy.stats import binom  # noqa: E402
+
+from benchmarks import _results  # noqa: E402
+from jaxelbow.elbow.model import ELBOW  # noqa: E402
+from jaxelbow.fit import fit, make_structure  # noqa: E402
+from jaxelbow.fit.posterior import nuts  # noqa: E402
+from jaxelbow.fit.uncertainty import laplace, samples_from_responses  # noqa: E402
+from jaxelbow.reference import references_from_responses  # noqa: E402
+from jaxelbow.synth import structured_volunteers  # noqa: E402
+
+#: the generating values (the paper structure, SI)
+TRUTH = dict(k=1.0, c_tensed=1.2, c_ext_relaxed=0.4, kp_open=70.0, kp_closed=45.0, ki=12.0,
+             relaxed_gain_factor=0.4, latency_closed=0.035)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--datasets", type=int, default=8)
+    ap.add_argument("--starts", type=int, default=4)
+    ap.add_argument("--chains", type=int, default=2)
+    ap.add_argument("--warmup", type=int, default=150)
+    ap.add_argument("--draws", type=int, default=200)
+    args = ap.parse_args()
+    st = make_structure(ELBOW, "paper")
+    names = [q.name for q in st.free_quantities]
+    cover = {"nuts": {k: 0 for k in names}, "laplace": {k: 0 for k in names}}
+    runs = []
+    t_all = time.perf_counter()
+    with jax.enable_x64(True):
+        for i in range(args.datasets):
+            t0 = time.perf_counter()
+            data = structured_volunteers(TRUTH, seed=100 + i)  # SYNTHETIC
+            refs = references_from_responses(data, ELBOW.default_protocol)
+            samples = samples_from_responses(data, refs)
+            res = fit(refs, st, starts=args.starts, max_steps=150, seed=i, progress=False)
+            unc = laplace(res, samples, profile_points=5)
+            post = nuts(res, samples, unc, chains=args.chains, warmup=args.warmup, draws=args.draws, seed=i,
+                        progress=False)
+            row = {"seed": 100 + i, "converged": bool(post and post["converged"]),
+                   "max_rhat": max(v for v in post["rhat"].values() if v is not None) if post else None,
+                   "divergences": post["divergences"] if post else None, "wall_s": time.perf_counter() - t0}
+            for k in names:
+                lo, hi = post["intervals"][k] if post else (float("nan"), float("nan"))
+                cover["nuts"][k] += int(lo <= TRUTH[k] <= hi)
+                llo, lhi = unc.intervals[k]
+                cover["laplace"][k] += int(llo <= TRUTH[k] <= lhi)
+            runs.append(row)
+            print(f"dataset {i + 1}/{args.datasets}: {row['wall_s']:.0f} s, max R-hat {row['max_rhat']:.3f}, "
+                  f"{row['divergences']} divergent", flush=True)
+    n = args.datasets
+    lo_ok, hi_ok = int(binom.ppf(0.025, n, 0.95)), int(binom.ppf(0.975, n, 0.95))
+    rows = [[k, f"{TRUTH[k]:g}", f"{cover['nuts'][k]}/{n}", f"{cover['laplace'][k]}/{n}"] for k in names]
+    print(f"# NUTS coverage {_results.today()}: {n} datasets, nominal 95 % gives {lo_ok}-{hi_ok} of {n}")
+    print(f"{'quantity':22s} {'truth':>8s} {'NUTS':>6s} {'Laplace':>8s}")
+    for r in rows:
+        print(f"{r[0]:22s} {r[1]:>8s} {r[2]:>6s} {r[3]:>8s}")
+    n_conv = sum(r["converged"] for r in runs)
+    targets = [_results.target(f"NUTS 95 % intervals covering {k} (of {n})", cover["nuts"][k],
+                               f"{lo_ok}-{hi_ok} (Binomial({n}, 0.95), central 95 %)",
+                               lo_ok <= cover["nuts"][k] <= hi_ok) for k in names]
+    _results.print_targets(targets)
+    title = (f"{n} SYNTHETIC datasets from the paper structure's own model (5 subjects x 4 conditions x 2 trials, "
+             f"1.5 mm noise), NUTS {args.chains} x {args.draws} after {args.warmup} per dataset; {n_conv} of {n} "
+             f"runs converged by R-hat <= 1.01 and no divergence; {time.perf_counter() - t_all:.0f} s in all")
+    md = _results.md_table(["quantity", "generating value", "NUTS intervals covering it", "Laplace intervals covering it"],
+                           rows)
+    readme = [_results.caption(title), "", *md, "", *_results.target_lines(targets)]
+    _results.write("nuts_coverage", {"rows": runs, "coverage": cover, "truth": TRUTH, "targets": targets,
+                                     "readme": readme})
+
+
+if __name__ == "__main__":
+    main()
