@@ -97,10 +97,7 @@ class SynthSettings:
     sim_dt: float = 0.001  # [s] integration and output step of the truth
 
     def __post_init__(self):
-        if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
-            raise InputError(f"seed={self.seed!r} must be a non-negative integer")
-        if not (isinstance(self.n_trials, (int, np.integer)) and self.n_trials >= 2):
-            raise InputError(f"n_trials={self.n_trials!r} must be an integer >= 2")
+        check_shared_settings(self)
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if f.name in ("seed", "n_trials", "trial_scale"):
@@ -113,7 +110,6 @@ class SynthSettings:
                 check_positive(f.name, v)
             else:
                 check_nonnegative(f.name, v)
-        check_trial_scale(self.trial_scale)
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
@@ -130,8 +126,14 @@ class SynthSettings:
         return cls(**kw)
 
 
-def check_trial_scale(trial_scale: Mapping[str, float]) -> None:
-    """A trial-variation scale for every condition, each non-negative (both generators' settings)."""
+def check_shared_settings(settings) -> None:
+    """The fields both generators' settings share: ``seed`` (an integer >= 0), ``n_trials`` (an
+    integer >= 2) and ``trial_scale`` (a non-negative scale for every condition)."""
+    if not (isinstance(settings.seed, (int, np.integer)) and settings.seed >= 0):
+        raise InputError(f"seed={settings.seed!r} must be a non-negative integer")
+    if not (isinstance(settings.n_trials, (int, np.integer)) and settings.n_trials >= 2):
+        raise InputError(f"n_trials={settings.n_trials!r} must be an integer >= 2")
+    trial_scale = settings.trial_scale
     missing = [c for c in CONDITIONS if c not in trial_scale]
     if missing:
         raise InputError(f"trial_scale lacks condition(s) {', '.join(missing)}")

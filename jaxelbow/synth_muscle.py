@@ -110,10 +110,9 @@ class MuscleSettings:
     sim_dt: float = 0.0005
 
     def __post_init__(self):
-        if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
-            raise InputError(f"seed={self.seed!r} must be a non-negative integer")
-        if not (isinstance(self.n_trials, (int, np.integer)) and self.n_trials >= 2):
-            raise InputError(f"n_trials={self.n_trials!r} must be an integer >= 2")
+        from .synth import check_shared_settings
+
+        check_shared_settings(self)
         for f in dataclasses.fields(self):
             if f.name in ("seed", "n_trials", "trial_scale"):
                 continue
@@ -128,9 +127,6 @@ class MuscleSettings:
         for name in ("cocontraction_tensed", "cocontraction_relaxed"):
             if getattr(self, name) >= 1:
                 raise InputError(f"{name}={getattr(self, name)!r} must be < 1 (an activation)")
-        from .synth import check_trial_scale
-
-        check_trial_scale(self.trial_scale)
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
