@@ -154,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
 def _run_fit(args, out) -> int:
     """``population --fit``: the hierarchical inter-subject fit (jaxelbow.fit.hierarchical)."""
     import sys
+    from pathlib import Path
 
     import jax
 
@@ -176,6 +177,8 @@ def _run_fit(args, out) -> int:
         raise InputError(f"--level {args.level} must lie between 0 and 1")
     if args.reference is not None and args.reference.lower() == "none":
         raise InputError("--fit needs test responses: --reference none is not allowed")
+    if args.reference is not None and not Path(args.reference).exists():
+        raise InputError(f"--reference {args.reference}: no such file or folder")
     src = find_responses(args.reference or default_dataset())
     synthetic = is_synthetic(src)
     responses = read_responses(src)
