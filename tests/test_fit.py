@@ -116,7 +116,7 @@ def test_fit_command_line(tmp_path, capsys):
     assert any("without meeting its convergence" in w for w in saved["warnings"]) == (opt["stopped"] == "max_steps")
     assert all(q["at_bound"] in (None, "lower", "upper") for q in saved["structure"]["quantities"].values())
     # intervals keyed like the structure's free quantities, around the MAP, inside the bounds
-    assert saved["schema_version"] == 3 and set(saved["intervals"]) == {"kp[closed_eye_tensed]",
+    assert saved["schema_version"] == 4 and saved["protocol"]["dt"] == 1e-3 and saved["subject"]["height_m"] == 1.72 and set(saved["intervals"]) == {"kp[closed_eye_tensed]",
                                                                        "latency[closed_eye_tensed]"}
     for name, (lo, hi) in saved["intervals"].items():
         q = saved["structure"]["quantities"][name]
@@ -145,6 +145,71 @@ def test_fit_command_line(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and msg in err[0], err
         assert not (tmp_path / "o3" / "fit.json").exists()
+
+    # the HTML validation report re-simulates from fit.json and re-scores against the same data
+    report = tmp_path / "report.html"
+    assert main(["report", "--fit", str(out / "fit.json"), "--out", str(report)]) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    _check_report(report.read_text(encoding="utf-8"), saved)
+    # bad input: one line, exit 2, nothing written
+    old = dict(saved, schema_version=3)
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    for fit_file, msg in ((tmp_path / "none.json", "file not found"), (tmp_path / "old.json", "schema_version 3")):
+        assert main(["report", "--fit", str(fit_file), "--out", str(tmp_path / "r2.html")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and msg in err[0], err
+        assert not (tmp_path / "r2.html").exists()
+
+
+def _check_report(text, saved):
+    """Every condition has its section, an embedded PNG and every CORA / ISO sub-rating, recomputed
+    equal to fit.json's; the file loads nothing from outside."""
+    import base64
+    from html.parser import HTMLParser
+
+    class Parser(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.ids, self.imgs, self.cells, self.external = [], [], [], []
+            self._cell = None
+
+        def handle_starttag(self, tag, attrs):
+            a = dict(attrs)
+            if tag == "h2" and "id" in a:
+                self.ids.append(a["id"])
+            if tag == "img":
+                self.imgs.append(a["src"])
+            if tag in ("script", "link") or (tag == "img" and not a["src"].startswith("data:")):
+                self.external.append(tag)
+            if tag == "td":
+                self._cell = ""
+
+        def handle_data(self, data):
+            if self._cell is not None:
+                self._cell += data
+
+        def handle_endtag(self, tag):
+            if tag == "td":
+                self.cells.append(self._cell.strip())
+                self._cell = None
+
+    p = Parser()
+    p.feed(text)
+    conds = list(saved["parameters"])
+    assert p.ids == conds and not p.external
+    assert len(p.imgs) == len(conds)
+    for src in p.imgs:
+        assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
+    for c in conds:
+        section = text[text.index(f'<h2 id="{c}"'):]
+        for f in ("total", "corridor", "phase", "size", "progression", "cross_correlation"):
+            v = f"{saved['scores'][c]['cora'][f]:.3f}"
+            assert f"<td class=\"l\">{f.replace('_', ' ')}</td><td>{v}</td><td>{v}</td>" in section, (c, f, v)
+        for f in ("overall", "corridor", "phase", "magnitude", "slope"):
+            v = f"{saved['scores'][c]['iso18571'][f]:.3f}"
+            assert f"<td class=\"l\">{f}</td><td>{v}</td><td>{v}</td>" in section, (c, f, v)
+    for name in saved["structure"]["quantities"]:
+        assert name in p.cells
 
 
 def test_shipped_data_structured_fit_improves_on_its_start_and_reports_sensitivity():

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["add_body_subject_args", "body_subject_from_args", "grid_decimals", "param_units_help", "protocol_units_help", "check_output_path", "check_output_dir", "check_figure_path", "parse_assignments", "add_subject_args", "subject_from_args", "add_protocol_args", "protocol_from_args"]
+__all__ = ["add_body_subject_args", "body_subject_from_args", "grid_decimals", "param_units_help", "protocol_units_help", "check_output_path", "check_output_dir", "check_figure_path", "parse_assignments", "add_subject_args", "subject_from_args", "add_protocol_args", "protocol_from_args", "add_isomme_args", "load_responses", "reader_options"]
 
 
 def parse_assignments(items: list[str] | None, what: str) -> dict[str, float | str]:
@@ -225,3 +225,59 @@ def check_output_dir(path, option: str = "--out", *, explicit: bool = True, inpu
     _writable_from(p, option, path)
     _protected(p, option, explicit, inputs)
     return p
+
+
+def add_isomme_args(p: argparse.ArgumentParser) -> None:
+    """Options for reading test responses from a folder of ISO-MME tests (docs/formats.md "ISO-MME")."""
+    g = p.add_argument_group("ISO-MME test data (when the data path is a folder of ISO-MME tests)")
+    g.add_argument("--mapping", metavar="CSV", help="which test is which: columns test,subject,condition,trial "
+                   "(default: mapping.csv in the folder)")
+    g.add_argument("--channel", metavar="CODE", help="the channel code to read (required when a test holds several)")
+    g.add_argument("--point", default="grip", help="grip | wrist: the hand point the channel measures (default grip; "
+                   "wrist data are scaled to the grip by the model's radius ratio)")
+    g.add_argument("--t0", type=float, default=0.0, metavar="S",
+                   help="the cut's time on the channels' time axis [s] (default 0)")
+    g.add_argument("--cfc", type=float, metavar="CLASS", help="CFC-filter the channels first (SAE J211: 60, 180, "
+                   "600, 1000); refused when the sampling rate is below 10 x CFC")
+
+
+def load_responses(path, args, what: str = "--data"):
+    """``(source path, ResponseSet)`` from a responses CSV, a folder holding one, or a folder of ISO-MME
+    tests (then ``args.mapping``, ``channel``, ``point``, ``t0`` and ``cfc`` apply); ISO-MME options
+    given for a CSV are refused in one line."""
+    from .. import dataset, isomme
+
+    iso_opts = [o for o, v in (("--mapping", getattr(args, "mapping", None)),
+                               ("--channel", getattr(args, "channel", None)),
+                               ("--cfc", getattr(args, "cfc", None)),
+                               ("--t0", getattr(args, "t0", 0.0) or None),
+                               ("--point", None if getattr(args, "point", "grip") == "grip" else args.point)) if v is not None]
+    p = Path(path)
+    if p.is_dir() and isomme.is_isomme(p):
+        point = getattr(args, "point", "grip")
+        if point not in ("grip", "wrist"):
+            raise InputError(f"--point {point!r}; valid: grip, wrist")
+        from ..elbow.anthropometry import AVERAGE_SUBJECT, arm_segments
+
+        seg = arm_segments(AVERAGE_SUBJECT)  # r_h / L_f is the same for every stature (de Leva ratios)
+        scale = float(seg.grip / seg.forearm_length) if point == "wrist" else 1.0
+        responses = isomme.responses_from_isomme(p, mapping=getattr(args, "mapping", None),
+                                                 channel=getattr(args, "channel", None),
+                                                 t0=getattr(args, "t0", 0.0), cfc=getattr(args, "cfc", None),
+                                                 scale=scale)
+        return p, responses
+    if iso_opts:
+        raise InputError(f"{iso_opts[0]} applies to a folder of ISO-MME tests; {what} {path} is not one")
+    src = dataset.find_responses(path, what)
+    return src, dataset.read_responses(src)
+
+
+def reader_options(src, args) -> dict:
+    """How the responses at ``src`` were read (kept in fit.json, so `jaxelbow report` reads them the
+    same way): ``{"format": "csv"}`` or the ISO-MME options."""
+    from ..isomme import is_isomme
+
+    if not is_isomme(src):
+        return {"format": "csv"}
+    return {"format": "isomme", "mapping": getattr(args, "mapping", None), "channel": getattr(args, "channel", None),
+            "point": getattr(args, "point", "grip"), "t0": getattr(args, "t0", 0.0), "cfc": getattr(args, "cfc", None)}

@@ -49,6 +49,8 @@ def register(subparsers) -> None:
     s.add_argument("--passive", action="store_true", help="no active torques after the start (holding torques stay)")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.add_argument("--out", metavar="CSV", help="write the channel time histories (mm, deg, N) to this CSV")
+    s.add_argument("--isomme", metavar="DIR", help="also write the channels as an ISO-MME test folder DIR (vehicle "
+                   "scenarios; the test is named after the folder; docs/formats.md)")
     s.add_argument("--plot", metavar="PNG", help="write a figure: stick figures (sagittal, frontal) at 100 ms keyframes "
                    "and the channels' time histories (elbow-jerk: the hand drop and the torques)")
     s.set_defaults(func=run)
@@ -268,6 +270,9 @@ def run(args: argparse.Namespace) -> int:
 
     check_output_path(args.out, "--out")
     check_figure_path(args.plot)
+    from .simulate import _check_isomme_dir
+
+    iso_dir = _check_isomme_dir(args.isomme)
     if args.pulse is not None and args.scenario is not None:
         raise InputError(f"--pulse {args.pulse!r} and --scenario {args.scenario!r}: give one of them")
     scenario = args.scenario or "braking"
@@ -299,6 +304,12 @@ def run(args: argparse.Namespace) -> int:
     res = summarize(out)
     if args.out:
         _write_csv(args.out, out)
+    if iso_dir is not None:
+        from ..isomme import body_channels, write_test
+
+        write_test(iso_dir.parent, iso_dir.name, body_channels(out, occupant), header={
+            "Title": f"jaxelbow body simulate, {label}, {occupant}, {condition}, belt {belt} (simulation)",
+            "Type of the test": "Simulation"})
     if args.plot:
         from ..body.figures import plot_body_run
 
@@ -320,7 +331,7 @@ def run(args: argparse.Namespace) -> int:
         print("  for context, not a validation: forward motion in medium-harsh braking in real traffic (a milder, "
               "longer load than this 1.1 g pulse) was 97 +/- 47 mm for the head and 55 +/- 26 mm for the chest "
               "(Carlsson & Davidsson 2011); this model is not fitted to it")
-    for what, path in (("channels", args.out), ("figure", args.plot)):
+    for what, path in (("channels", args.out), ("ISO-MME test", args.isomme), ("figure", args.plot)):
         if path:
             print(f"  {what}: {path}")
     return 0
@@ -333,6 +344,9 @@ def _run_jerk(args, subject) -> int:
 
     from ..elbow.presets import CONDITIONS
 
+    if args.isomme is not None:
+        raise InputError("--isomme writes a vehicle scenario's channels; for the elbow jerk test use "
+                         "`jaxelbow simulate --isomme DIR`")
     for opt, val in (("--aware", args.aware or None), ("--belt", args.belt), ("--occupant", args.occupant)):
         if val is not None:
             raise InputError(f"{opt} does not apply to --scenario elbow-jerk (the elbow's conditions say whether "

@@ -19,7 +19,7 @@ def register(sub) -> None:
     )
     p.add_argument("--data", required=True, metavar="DIR|CSV",
                    help="a responses CSV (subject, condition, trial, time_s, hand_y_mm) or a folder holding one "
-                   "responses*.csv")
+                   "responses*.csv, or a folder of ISO-MME tests (with --mapping/--channel; docs/formats.md)")
     p.add_argument("--out", metavar="CSV", help="write the corridors CSV here (default: ./corridors.csv in the current "
                    "folder; never into the data folder unless named here)")
     p.add_argument("--plot", metavar="FIG", help="also write a Fig. 3 style figure (PNG/PDF/SVG)")
@@ -28,20 +28,30 @@ def register(sub) -> None:
     p.add_argument("--t-end", type=float, help="grid end [s] (default: min(1.0, earliest trial end))")
     p.add_argument("--pool-trials", action="store_true",
                    help="pool all trials instead of averaging each subject's trials first")
+    from ._common import add_isomme_args
+
+    add_isomme_args(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..dataset import condition_corridors, find_responses, is_synthetic, read_responses, write_corridors
+    from ..dataset import condition_corridors, find_responses, is_synthetic, write_corridors
 
     from ._common import check_figure_path, check_output_path
 
-    src = find_responses(args.data)
+    from ._common import load_responses
+
+    from pathlib import Path
+
+    from ..isomme import is_isomme
+
+    iso = is_isomme(args.data)
+    src = Path(args.data) if iso else find_responses(args.data)
     # outputs first, before any work; a default never lands in the data folder or the shipped data
     out = check_output_path(args.out or "corridors.csv", "--out", explicit=args.out is not None,
-                            inputs=[src.parent])
+                            inputs=[src if iso else src.parent])
     check_figure_path(args.plot)
-    responses = read_responses(src)
+    src, responses = load_responses(src, args)
     corridors = condition_corridors(responses, grid_dt=args.grid_dt, t_start=args.t_start, t_end=args.t_end,
                                     average_trials=not args.pool_trials)
     synthetic = is_synthetic(src)

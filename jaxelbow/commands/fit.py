@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -22,7 +23,7 @@ def register(sub) -> None:
         "ISO/TS 18571. With no arguments: the structured (paper-hypothesis) fit of all four "
         "conditions to the shipped virtual-volunteer dataset (synthetic).",
     )
-    p.add_argument("--data", help="responses CSV, or a directory holding one "
+    p.add_argument("--data", help="responses CSV, a directory holding one, or a folder of ISO-MME tests "
                    "(default: the shipped SYNTHETIC virtual volunteers)")
     p.add_argument("--conditions", help="comma-separated condition keys (default: all in the data)")
     p.add_argument("--structure", choices=("paper", "paper+kd", "paper+activation", "free"), default="paper",
@@ -62,6 +63,9 @@ def register(sub) -> None:
                    "redirected: a plain line per tenth of the steps)")
     add_subject_args(p)
     add_protocol_args(p)
+    from ._common import add_isomme_args
+
+    add_isomme_args(p)
     p.set_defaults(func=run)
 
 
@@ -101,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"{name} {v!r} must be >= {lo}")
     if not 0 <= args.seed < 2 ** 63:
         raise InputError(f"--seed {args.seed!r} must be from 0 to 2**63 - 1")
-    from ..dataset import find_responses, is_synthetic, read_responses
+    from ..dataset import is_synthetic
     from ..elbow.model import ELBOW
     from ..elbow.presets import PAPER_CORA
     from ..fit import fit, make_structure
@@ -111,9 +115,10 @@ def run(args: argparse.Namespace) -> int:
 
     from ..resources import default_dataset
 
-    src = find_responses(args.data or default_dataset())
+    from ._common import load_responses, reader_options
+
+    src, responses = load_responses(args.data or default_dataset(), args)
     synthetic = is_synthetic(src)
-    responses = read_responses(src)
     truth = read_truth(src) if synthetic else None  # read (and checked) before any work
     conditions = None if not args.conditions else [c.strip() for c in args.conditions.split(",") if c.strip()]
     for c in conditions or ():
@@ -162,9 +167,12 @@ def run(args: argparse.Namespace) -> int:
     for w in fit_warnings(result) + (unc.warnings if unc else []) + (post["warnings"] if post else []):
         print(f"warning: {w}", file=sys.stderr)
     data = {"source": str(src), "synthetic": synthetic, "subjects": responses.subjects(),
-            "conditions": list(targets), "n_traces": len(responses), "sha256": file_sha256(src)}
+            "conditions": list(targets), "n_traces": len(responses), "sha256": file_sha256(src),
+            "reader": reader_options(src, args)}
     payload = result_to_dict(result, data=data, sensitivity=sens, identifiability=ident, uncertainty=unc,
                              truth=truth)
+    payload["protocol"] = dataclasses.asdict(protocol)
+    payload["subject"] = {"height_m": float(subject.height_m), "forearm_hand_kg": float(subject.forearm_hand_kg)}
     payload["provenance"] = provenance(getattr(args, "argv", None))
     payload["run_time_s"] = time.perf_counter() - t0  # the whole job: reading, fitting, scoring
     write_json(out_dir / "fit.json", payload)

@@ -71,6 +71,9 @@ def register(sub) -> None:
     b.add_argument("--occupant", choices=("driver", "passenger"), help="default driver")
     b.add_argument("--duration-s", type=float, help="record length after the onset [s] (default: the scenario's)")
     b.add_argument("--settle-s", type=float, help="settling time before the onset [s] (default: the scenario's)")
+    from ._common import add_isomme_args
+
+    add_isomme_args(p)
     p.set_defaults(func=run)
 
 
@@ -119,7 +122,15 @@ def run(args: argparse.Namespace) -> int:
 
         if not Path(args.reference).exists():
             raise InputError(f"--reference {args.reference}: not found")
-        refs = load_references(args.reference, Protocol())
+        from .. import isomme
+
+        if isomme.is_isomme(args.reference):
+            from ..reference import references_from_responses
+            from ._common import load_responses
+
+            refs = references_from_responses(load_responses(args.reference, args, "--reference")[1], Protocol())
+        else:
+            refs = load_references(args.reference, Protocol())
         missing = [c for c in args.conditions if c not in refs]
         if missing:
             raise InputError(f"--reference {args.reference} has no corridor for {', '.join(missing)}")
@@ -158,7 +169,7 @@ def _run_fit(args, out) -> int:
 
     import jax
 
-    from ..dataset import condition_corridors, find_responses, is_synthetic, read_responses
+    from ..dataset import condition_corridors, is_synthetic
     from ..elbow.model import ELBOW
     from ..fit import fit, make_structure
     from ..fit.hierarchical import hierarchical_fit
@@ -179,9 +190,10 @@ def _run_fit(args, out) -> int:
         raise InputError("--fit needs test responses: --reference none is not allowed")
     if args.reference is not None and not Path(args.reference).exists():
         raise InputError(f"--reference {args.reference}: no such file or folder")
-    src = find_responses(args.reference or default_dataset())
+    from ._common import load_responses
+
+    src, responses = load_responses(args.reference or default_dataset(), args, "--reference")
     synthetic = is_synthetic(src)
-    responses = read_responses(src)
     if len(responses.subjects()) < 2:
         raise InputError(f"{src}: a population fit needs at least 2 subjects (the data have "
                          f"{len(responses.subjects())})")

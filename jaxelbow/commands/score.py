@@ -48,7 +48,7 @@ def register(subparsers) -> None:
         epilog=__doc__.split("\n\n", 1)[1].replace("``", ""),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--test", required=True, metavar="TEST.csv", help="test data: a signal, responses or corridors CSV")
+    p.add_argument("--test", required=True, metavar="TEST.csv", help="test data: a signal, responses or corridors CSV, or a folder of ISO-MME tests")
     p.add_argument("--sim", required=True, metavar="SIM.csv", help="comparison (simulation) signal CSV")
     p.add_argument("--metric", choices=("cora", "iso18571", "both"), default="both", help="which rating (default both)")
     p.add_argument("--cora-params", metavar="FILE", help="CORAplus 4.x parameter file (GLOBAL_PARAMETERS block)")
@@ -60,6 +60,9 @@ def register(subparsers) -> None:
     p.add_argument("--overlap-only", action="store_true",
                    help="rate only the overlap when the simulation does not cover the test's interval")
     p.add_argument("--json", action="store_true", help="print the ratings and the interval as JSON")
+    from ._common import add_isomme_args
+
+    add_isomme_args(p)
     p.set_defaults(func=run)
 
 
@@ -151,16 +154,20 @@ def _reference(args, grid, interval, opts):
     from ..reference import reference_from_trace, references_from_corridors, references_from_responses
 
     from ..reference import csv_header
-
-    header = set(csv_header(args.test))
     from .. import dataset
+    from ..isomme import is_isomme
+
+    iso = is_isomme(args.test)
+    header = set(dataset.RESPONSE_COLUMNS) if iso else set(csv_header(args.test))
 
     if set(dataset.RESPONSE_COLUMNS) <= header:
         # test responses are rated over the record of the paper's figures (0-1 s) unless T_MIN/T_MAX say
         window = dataset.RECORD_WINDOW
         interval = (max(interval[0], window[0]) if opts.T_MIN is None else interval[0],
                     min(interval[1], window[1]) if opts.T_MAX is None else interval[1])
-        responses = dataset.read_responses(args.test)
+        from ._common import load_responses
+
+        responses = load_responses(args.test, args, "--test")[1] if iso else dataset.read_responses(args.test)
         cond = _pick_condition(responses.conditions(), args, args.test)
         keys = [k for k in responses if k[1] == cond and (args.subject is None or k[0] in args.subject)
                 and (args.trial is None or k[2] in args.trial)]

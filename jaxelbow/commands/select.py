@@ -21,7 +21,7 @@ def register(sub) -> None:
         "structure, paper+kd, paper+activation and free on the shipped SYNTHETIC virtual volunteers. Writes "
         "selection.json and selection.csv.",
     )
-    p.add_argument("--data", help="responses CSV, or a directory holding one (default: the shipped SYNTHETIC "
+    p.add_argument("--data", help="responses CSV, a directory holding one, or a folder of ISO-MME tests (default: the shipped SYNTHETIC "
                    "virtual volunteers); needs trials 1 and 2")
     p.add_argument("--candidates", default="paper,paper+kd,paper+activation,free",
                    help="comma-separated structures (default paper,paper+kd,paper+activation,free)")
@@ -31,6 +31,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the start sampler")
     p.add_argument("--out", help="output folder for selection.json and selection.csv (default ./selection)")
     p.add_argument("--no-progress", action="store_true", help="no progress display")
+    from ._common import add_isomme_args
+
+    add_isomme_args(p)
     p.set_defaults(func=run)
 
 
@@ -50,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     for name, v in (("--starts", args.starts), ("--steps", args.steps)):
         if v < 1:
             raise InputError(f"{name} {v!r} must be >= 1")
-    from ..dataset import find_responses, is_synthetic, read_responses
+    from ..dataset import is_synthetic
     from ..elbow.model import ELBOW
     from ..fit.report import file_sha256, provenance, write_json
     from ..fit.selection import compare, format_selection
@@ -62,9 +65,10 @@ def run(args: argparse.Namespace) -> int:
     conditions = None if not args.conditions else [c.strip() for c in args.conditions.split(",") if c.strip()]
     for c in conditions or ():
         ELBOW.preset(c)
-    src = find_responses(args.data or default_dataset())
+    from ._common import load_responses
+
+    src, responses = load_responses(args.data or default_dataset(), args)
     synthetic = is_synthetic(src)
-    responses = read_responses(src)
     print(f"comparing {', '.join(candidates)} on {src}" + (" (SYNTHETIC virtual volunteers)" if synthetic else ""),
           file=sys.stderr)
 

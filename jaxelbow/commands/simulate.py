@@ -7,7 +7,7 @@ import json
 import sys
 
 from ..errors import InputError
-from ._common import (add_protocol_args, add_subject_args, check_figure_path, check_output_path,
+from ._common import (add_protocol_args, add_subject_args, check_figure_path, check_output_dir, check_output_path,
                       grid_decimals, param_units_help, parse_assignments, protocol_from_args, subject_from_args)
 
 ORDER = 10
@@ -45,6 +45,8 @@ def register(sub) -> None:
     add_protocol_args(p)
     p.add_argument("--out", help="write the trajectory as CSV (time_s, angle_rad, hand_y_mm, torques ...)")
     p.add_argument("--plot", help="write a figure of hand displacement and torques (PNG/PDF/SVG)")
+    p.add_argument("--isomme", metavar="DIR", help="also write the run as an ISO-MME test folder DIR (hand z, elbow "
+                   "angle and active torque; the test is named after the folder; docs/formats.md)")
     p.add_argument("--json", action="store_true", help='print {"peak_mm", "peak_time_ms", "final_mm"} as JSON '
                    "(peak_time_ms rounded to the output grid)")
     p.set_defaults(func=run)
@@ -86,6 +88,21 @@ def plot_trajectory(path, traj, title: str) -> None:
     plt.close(fig)
 
 
+def _check_isomme_dir(path):
+    """``--isomme DIR``: the test folder to (re)write, checked before any work; ``None`` if not given."""
+    if path is None:
+        return None
+    from pathlib import Path
+
+    p = Path(path).resolve()
+    if p.exists() and not (p.is_dir() and (not any(p.iterdir()) or any(f.suffix.lower() == ".mme" for f in p.iterdir()))):
+        raise InputError(f"--isomme {path}: exists and is not an ISO-MME test folder (refusing to replace it)")
+    check_output_dir(str(p), "--isomme")
+    if not p.name or p.name.startswith("."):
+        raise InputError(f"--isomme {path}: the folder name is the test name; give a plain name")
+    return p
+
+
 def run(args: argparse.Namespace) -> int:
     import jax
 
@@ -100,6 +117,7 @@ def _run(args: argparse.Namespace) -> int:
 
     check_output_path(args.out, "--out")  # outputs first: nothing runs if a result could not be written
     check_figure_path(args.plot)
+    iso_dir = _check_isomme_dir(args.isomme)
     subject = subject_from_args(args)
     protocol = protocol_from_args(args)
     overrides = parse_assignments(args.set, "--set")
@@ -120,6 +138,12 @@ def _run(args: argparse.Namespace) -> int:
         write_trajectory_csv(args.out, traj)
     if args.plot:
         plot_trajectory(args.plot, traj, f"{CONDITION_LABELS[args.condition]}: simulated")
+    if iso_dir is not None:
+        from ..isomme import elbow_channels, write_test
+
+        write_test(iso_dir.parent, iso_dir.name, elbow_channels(traj), header={
+            "Title": f"jaxelbow simulate, {args.condition} (simulation, not a measurement)",
+            "Type of the test": "Simulation"})
     if args.json:
         json.dump(result, sys.stdout)
         sys.stdout.write("\n")
@@ -129,7 +153,7 @@ def _run(args: argparse.Namespace) -> int:
         print("parameters     " + ", ".join(f"{n}={float(getattr(params, n)):g}" for n in PARAM_NAMES))
         print(f"peak drop      {result['peak_mm']:.2f} mm at {result['peak_time_ms']:.{t_dec}f} ms")
         print(f"final (t={protocol.duration * 1e3:.0f} ms) {result['final_mm']:.2f} mm")
-        for label, path in (("trajectory", args.out), ("figure", args.plot)):
+        for label, path in (("trajectory", args.out), ("figure", args.plot), ("ISO-MME test", args.isomme)):
             if path:
                 print(f"{label:14s} {path}")
     return 0

@@ -17,8 +17,9 @@ __all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warn
            "SCHEMA_VERSION", "provenance", "file_sha256", "read_truth", "json_safe"]
 
 #: fit.json layout version (docs/formats.md); 2 added intervals, provenance and the truth block; 3 the
-#: truth block's "kind" (pid | muscle) and the muscle generator's neural control
-SCHEMA_VERSION = 3
+#: truth block's "kind" (pid | muscle) and the muscle generator's neural control; 4 the "protocol" and
+#: "subject" blocks and the data block's "reader" (what `jaxelbow report` needs to re-simulate and re-read)
+SCHEMA_VERSION = 4
 
 #: a fitted quantity this close to a bound (share of its bound range) is flagged
 BOUND_FRACTION = 0.01
@@ -82,12 +83,20 @@ def provenance(argv=None) -> dict:
 
 
 def file_sha256(path) -> str:
+    """SHA-256 of a file; of a folder (ISO-MME tests), over every file's relative path and bytes in
+    sorted order."""
     import hashlib
+    from pathlib import Path
 
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
+    root = Path(path)
+    files = [root] if not root.is_dir() else sorted(f for f in root.rglob("*") if f.is_file())
+    for f in files:
+        if root.is_dir():
+            h.update(f.relative_to(root).as_posix().encode() + b"\0")
+        with open(f, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
     return h.hexdigest()
 
 

@@ -1,0 +1,469 @@
+"""ISO-MME (ISO/TS 13499) test data: read tests into a :class:`~jaxelbow.dataset.ResponseSet`, write
+simulated channels back.
+
+A test is a folder ``NAME/`` holding ``NAME.mme`` (the test's header) and ``Channel/NAME.chn`` (the
+channel list) with one file per channel, ``Channel/NAME.001``, ``NAME.002``, ...: each a header of
+``Key :value`` lines (the key padded to 28 characters) followed by one sample per line. The header
+keys read here are ``Channel code``, ``Unit``, ``Time of first sample`` [s], ``Sampling interval``
+[s] and ``Number of samples``; ``Name of the channel`` is kept for messages. ``docs/formats.md``
+("ISO-MME") states the conventions:
+
+- a 16-character channel code (test object, position, main location ×4, three fine locations ×2,
+  physical dimension ×2, direction, filter class); a response channel must be a displacement
+  (``DS``) in ``Z``;
+- displacements are in the SAE J211 frame (z down), so the hand's vertical displacement (up
+  positive, downward negative) is ``-z``;
+- the channel's time 0 is the cut unless ``t0`` says where the cut lies on the channel's time axis;
+- units are converted to SI (:data:`UNITS`); an unknown unit is refused naming the file and channel.
+
+A folder of tests (each in its own sub-folder) becomes one ResponseSet through a mapping CSV with
+columns ``test,subject,condition,trial`` (default ``mapping.csv`` inside the folder). Every error is
+one line naming the file (and channel).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = [
+    "UNITS", "KEY_WIDTH", "Channel", "Test", "read_test", "find_tests", "is_isomme", "read_mapping",
+    "responses_from_isomme", "write_test", "channel_code",
+]
+
+KEY_WIDTH = 28  # "Name of the channel" padded with blanks to 28 characters, then ':'
+
+#: Unit as written in ISO-MME files -> (SI unit, factor to SI). Lower-cased on lookup.
+UNITS: Mapping[str, tuple[str, float]] = {
+    "m": ("m", 1.0), "mm": ("m", 1e-3), "cm": ("m", 1e-2),
+    "s": ("s", 1.0), "ms": ("s", 1e-3),
+    "m/s": ("m/s", 1.0), "km/h": ("m/s", 1.0 / 3.6),
+    "m/s**2": ("m/s**2", 1.0), "m/s^2": ("m/s**2", 1.0), "m/s2": ("m/s**2", 1.0), "g": ("m/s**2", 9.80665),
+    "n": ("N", 1.0), "kn": ("N", 1e3),
+    "nm": ("N*m", 1.0), "n*m": ("N*m", 1.0), "n.m": ("N*m", 1.0),
+    "rad": ("rad", 1.0), "deg": ("rad", math.pi / 180.0), "degree": ("rad", math.pi / 180.0),
+    "rad/s": ("rad/s", 1.0), "deg/s": ("rad/s", math.pi / 180.0),
+    "rad/s**2": ("rad/s**2", 1.0), "deg/s**2": ("rad/s**2", math.pi / 180.0),
+    "kg": ("kg", 1.0), "1": ("1", 1.0),
+    "m/(s*s)": ("m/s**2", 1.0), "m/s/s": ("m/s**2", 1.0),
+}
+
+
+def _unit_key(unit: str) -> str:
+    """The lookup key of a unit string: lower case, blanks removed ("m / s2" -> "m/s2")."""
+    return "".join(unit.split()).lower()
+
+_FILTER_CLASS = {"A": 1000, "B": 600, "C": 180, "D": 60}  # the code's last character; 0 = raw, P = prefiltered
+
+
+def _header_line(key: str, value) -> str:
+    return f"{key:<{KEY_WIDTH}}:{value}"
+
+
+def _parse_header(path: Path, lines: Sequence[str]) -> tuple[dict, int]:
+    """``{key: value}`` of the leading ``Key :value`` lines and the index of the first data line."""
+    header: dict = {}
+    i = 0
+    for i, line in enumerate(lines):
+        if ":" not in line:
+            return header, i
+        key, _, value = line.partition(":")
+        key = key.strip()
+        if not key:
+            return header, i
+        value = value.strip()
+        header.setdefault(key, "" if value.upper() == "NOVALUE" else value)
+    return header, len(lines)
+
+
+def _read_lines(path: Path) -> list[str]:
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")  # older ISO-MME writers use ISO 8859-1
+    return text.splitlines()
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One channel file: values as recorded (``unit``), uniform sampling from ``t_first``."""
+
+    code: str
+    name: str
+    unit: str
+    t_first: float  # [s]
+    dt: float  # [s]
+    values: np.ndarray = field(repr=False)
+    path: str = ""
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.t_first + self.dt * np.arange(self.values.size)
+
+    def si(self) -> tuple[str, np.ndarray]:
+        """(SI unit, values in SI)."""
+        unit = UNITS.get(_unit_key(self.unit))
+        if unit is None:
+            raise InputError(f"{self.path}: channel {self.code}: unknown unit {self.unit!r}; known: "
+                             f"{', '.join(sorted({u for u in UNITS}))}")
+        return unit[0], self.values * unit[1]
+
+
+@dataclass(frozen=True)
+class Test:
+    """One ISO-MME test: its ``.mme`` header and its channels keyed by channel code."""
+
+    name: str
+    path: str
+    header: Mapping
+    channels: Mapping  # code -> Channel
+
+
+def _number(path: Path, header: Mapping, key: str, kind=float) -> float:
+    raw = header.get(key)
+    if raw is None or raw == "":
+        raise InputError(f"{path}: missing header {key!r}")
+    try:
+        v = kind(raw.replace(",", ".")) if kind is float else kind(raw)
+    except ValueError:
+        raise InputError(f"{path}: header {key!r} is not a number: {raw!r}") from None
+    if kind is float and not math.isfinite(v):
+        raise InputError(f"{path}: header {key!r} is not finite: {raw!r}")
+    return v
+
+
+def _read_channel(path: Path) -> Channel:
+    lines = _read_lines(path)
+    header, start = _parse_header(path, lines)
+    code = header.get("Channel code", "").strip()
+    if not code:
+        raise InputError(f"{path}: missing header 'Channel code'")
+    unit = header.get("Unit")
+    if unit is None:
+        raise InputError(f"{path}: channel {code}: missing header 'Unit'")
+    ref = header.get("Reference channel", "implicit").strip().lower() or "implicit"
+    if ref != "implicit":
+        raise InputError(f"{path}: channel {code}: 'Reference channel' is {header['Reference channel']!r}; only "
+                         "implicit time axes (time of first sample + sampling interval) are read")
+    dt = _number(path, header, "Sampling interval")
+    if dt <= 0:
+        raise InputError(f"{path}: channel {code}: sampling interval {dt!r} must be positive")
+    t_first = _number(path, header, "Time of first sample")
+    n = _number(path, header, "Number of samples", int)
+    values = []
+    for j, line in enumerate(lines[start:], start + 1):
+        s = line.strip()
+        if not s:
+            continue
+        try:
+            v = float(s.replace(",", "."))
+        except ValueError:
+            raise InputError(f"{path}:{j}: channel {code}: sample is not a number: {s!r}") from None
+        if not math.isfinite(v):
+            raise InputError(f"{path}:{j}: channel {code}: sample is not finite: {s!r}")
+        values.append(v)
+    if len(values) != n:
+        raise InputError(f"{path}: channel {code}: 'Number of samples' says {n} but the file holds {len(values)}")
+    if n < 2:
+        raise InputError(f"{path}: channel {code}: {n} sample(s), need at least 2")
+    arr = np.asarray(values, dtype=float)
+    arr.setflags(write=False)
+    return Channel(code, header.get("Name of the channel", ""), unit.strip(), t_first, dt, arr, str(path))
+
+
+def _mme_file(path: Path) -> Path:
+    if path.is_file():
+        if path.suffix.lower() != ".mme":
+            raise InputError(f"{path}: not an ISO-MME .mme file")
+        return path
+    if not path.is_dir():
+        raise InputError(f"{path}: no such file or folder")
+    found = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() == ".mme")
+    if len(found) != 1:
+        raise InputError(f"{path}: expected one .mme file in the test folder, found {[f.name for f in found] or 'none'}")
+    return found[0]
+
+
+def is_isomme(path) -> bool:
+    """Whether ``path`` is an ISO-MME test (a .mme file or a folder holding one) or a folder of tests."""
+    p = Path(path)
+    if p.is_file():
+        return p.suffix.lower() == ".mme"
+    if not p.is_dir():
+        return False
+    return any(f.suffix.lower() == ".mme" for f in p.iterdir() if f.is_file()) or bool(find_tests(p, quiet=True))
+
+
+def read_test(path) -> Test:
+    """One test (its folder or its ``.mme`` file) with every channel the ``.chn`` list names."""
+    mme = _mme_file(Path(path))
+    name = mme.stem
+    header, _ = _parse_header(mme, _read_lines(mme))
+    folder = mme.parent / "Channel"
+    chn = next((p for p in (folder / f"{name}.chn", folder / f"{name}.CHN") if p.is_file()), None)
+    if chn is None:
+        raise InputError(f"{mme}: channel list {folder / (name + '.chn')} not found")
+    chn_header, _ = _parse_header(chn, _read_lines(chn))
+    n = _number(chn, chn_header, "Number of channels", int)
+    import re
+
+    listed = [(m.group(1), v) for k, v in chn_header.items() if (m := re.fullmatch(r"Name of channel (\d+)", k))]
+    if len(listed) != n:
+        raise InputError(f"{chn}: 'Number of channels' is {n} but {len(listed)} 'Name of channel' entries are listed")
+    channels: dict = {}
+    for number, entry in listed:
+        f = next((p for p in (folder / f"{name}.{number}", folder / f"{name}.{int(number):03d}") if p.is_file()),
+                 folder / f"{name}.{number}")
+        if not f.is_file():
+            raise InputError(f"{chn}: channel {number} ({entry.split('/')[0].strip()}): file {f} not found")
+        ch = _read_channel(f)
+        if ch.code.upper() in channels:
+            raise InputError(f"{f}: channel code {ch.code} appears twice in test {name}")
+        channels[ch.code.upper()] = ch
+    return Test(name, str(mme.parent), header, channels)
+
+
+def find_tests(folder, *, quiet: bool = False) -> list[Path]:
+    """The tests of ``folder``: the folder itself when it holds an .mme, else its sub-folders that do."""
+    p = Path(folder)
+    if not p.is_dir():
+        if quiet:
+            return []
+        raise InputError(f"{folder}: no such folder")
+    if any(f.suffix.lower() == ".mme" for f in p.iterdir() if f.is_file()):
+        return [p]
+    tests = sorted(d for d in p.iterdir() if d.is_dir() and any(f.suffix.lower() == ".mme" for f in d.iterdir()
+                                                                     if f.is_file()))
+    if not tests and not quiet:
+        raise InputError(f"{folder}: no ISO-MME test (a folder with a .mme file) in it")
+    return tests
+
+
+def read_mapping(path) -> dict[str, tuple[int, str, int]]:
+    """``{test name: (subject, condition, trial)}`` from a ``test,subject,condition,trial`` CSV."""
+    from ._io import read_csv_table
+    from .dataset import trial_key
+
+    if not Path(path).is_file():
+        raise InputError(f"{path}: mapping file not found")
+    header, rows = read_csv_table(path, ("test", "subject", "condition", "trial"), empty="no mapping rows",
+                                  hint="; need test,subject,condition,trial")
+    idx = {c: header.index(c) for c in ("test", "subject", "condition", "trial")}
+    out: dict = {}
+    seen: dict = {}
+    for lineno, row in rows:
+        where = f"{path}:{lineno}"
+        if len(row) < len(header):
+            raise InputError(f"{where}: {len(row)} fields, the header has {len(header)}")
+        cell = {c: row[i].strip() for c, i in idx.items()}
+        name = cell["test"]
+        if not name:
+            raise InputError(f"{where}: empty test name")
+        try:
+            subject, trial = int(cell["subject"]), int(cell["trial"])
+        except ValueError:
+            raise InputError(f"{where}: subject and trial must be integers, got {cell['subject']!r}, "
+                             f"{cell['trial']!r}") from None
+        key = trial_key((subject, cell["condition"], trial), where)
+        if name in out:
+            raise InputError(f"{where}: test {name!r} mapped twice")
+        if key in seen:
+            raise InputError(f"{where}: {key} already mapped to test {seen[key]!r}")
+        out[name] = key
+        seen[key] = name
+    return out
+
+
+def _pick(test: Test, channel: str | None) -> Channel:
+    if channel is None:
+        if len(test.channels) != 1:
+            raise InputError(f"{test.path}: test {test.name} holds {len(test.channels)} channels "
+                             f"({', '.join(test.channels)}); pick one with --channel CODE")
+        return next(iter(test.channels.values()))
+    ch = test.channels.get(channel.strip().upper())
+    if ch is None:
+        raise InputError(f"{test.path}: test {test.name} has no channel {channel!r}; it holds "
+                         f"{', '.join(test.channels)}")
+    return ch
+
+
+def responses_from_isomme(folder, *, mapping=None, channel: str | None = None, t0: float = 0.0,
+                          cfc: float | None = None, scale: float = 1.0, source: str | None = None):
+    """A ResponseSet of hand displacements from a folder of ISO-MME tests (module docstring).
+
+    ``mapping``: the mapping CSV (default ``folder/mapping.csv``); ``channel``: the channel code
+    (required when a test holds several); ``t0``: the cut's time on the channels' time axis [s];
+    ``cfc``: a CFC class to filter with first (:mod:`jaxelbow.cfc`); ``scale``: a factor on the
+    displacement (``--point wrist`` passes grip radius / forearm length).
+    """
+    from .cfc import cfc_filter
+    from .dataset import ResponseSet
+
+    folder = Path(folder)
+    tests = find_tests(folder)
+    map_path = Path(mapping) if mapping is not None else (folder / "mapping.csv")
+    if mapping is None and not map_path.is_file():
+        raise InputError(f"{folder}: no mapping.csv in the folder; give --mapping FILE "
+                         "(columns test,subject,condition,trial)")
+    if not math.isfinite(t0):
+        raise InputError(f"--t0 {t0!r} must be finite")
+    table = read_mapping(map_path)
+    traces = {}
+    names = set()
+    for tdir in tests:
+        test = read_test(tdir)
+        names.add(test.name)
+        if test.name not in table:
+            raise InputError(f"{map_path}: test {test.name!r} ({tdir}) is not in the mapping")
+        ch = _pick(test, channel)
+        if len(ch.code) != 16:
+            raise InputError(f"{ch.path}: channel code {ch.code!r} is not a 16-character ISO-MME code")
+        dim, direction = ch.code[12:14].upper(), ch.code[14].upper()
+        if dim != "DS" or direction != "Z":
+            raise InputError(f"{ch.path}: channel {ch.code} is {dim} in {direction}; a hand response needs a "
+                             "displacement (DS) in Z")
+        unit, values = ch.si()
+        if unit != "m":
+            raise InputError(f"{ch.path}: channel {ch.code}: unit {ch.unit!r} is not a length")
+        if cfc is not None:
+            values = cfc_filter(values, ch.dt, cfc, where=f"{ch.path}: channel {ch.code}")
+        traces[table[test.name]] = (ch.time - t0, -scale * values)
+    extra = sorted(set(table) - names)
+    if extra:
+        raise InputError(f"{map_path}: test {extra[0]!r} is in the mapping but not in {folder}")
+    return ResponseSet.from_traces(traces, source or str(folder))
+
+
+# --- writing -------------------------------------------------------------------------------------
+
+def channel_code(main: str, dimension: str, direction: str, *, test_object: str = "0", position: str = "0",
+                 fine1: str = "00", fine2: str = "00", fine3: str = "00", filter_class: str = "0") -> str:
+    """Assemble a 16-character channel code (module docstring); every field is checked for length."""
+    parts = ((test_object, 1), (position, 1), (main, 4), (fine1, 2), (fine2, 2), (fine3, 2), (dimension, 2),
+             (direction, 1), (filter_class, 1))
+    for value, width in parts:
+        if len(value) != width:
+            raise InputError(f"channel code field {value!r} must be {width} character(s)")
+    return "".join(v for v, _ in parts).upper()
+
+
+@contextlib.contextmanager
+def _atomic_dir(path: Path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    try:
+        yield tmp
+        if path.exists():
+            shutil.rmtree(path)
+        os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def write_test(folder, name: str, channels: Iterable[Mapping], *, header: Mapping | None = None) -> Path:
+    """Write one test as ``folder/name/`` (replaced atomically). Each channel: ``code``, ``name``,
+    ``unit``, ``t_first`` [s], ``dt`` [s], ``values`` (in ``unit``)."""
+    if not name or any(c in name for c in "/\\:") or name.startswith("."):
+        raise InputError(f"ISO-MME test name {name!r} must be a plain file name")
+    channels = list(channels)
+    if not channels:
+        raise InputError(f"ISO-MME test {name}: no channels to write")
+    target = Path(folder) / name
+    with _atomic_dir(target) as tmp:
+        head = {"Data format edition number": "1.6", "Laboratory name": "jaxelbow (simulation)",
+                "Laboratory test ref. number": name, "Title": name, "Number of test objects": "1"}
+        head.update(header or {})
+        (tmp / f"{name}.mme").write_text("\n".join(_header_line(k, v) for k, v in head.items()) + "\n",
+                                         encoding="utf-8")
+        cdir = tmp / "Channel"
+        cdir.mkdir()
+        chn = [_header_line("Instrumentation standard", "SAE J211"), _header_line("Number of channels", len(channels))]
+        for k, ch in enumerate(channels, 1):
+            values = np.asarray(ch["values"], dtype=float).ravel()
+            if values.size < 2 or not np.all(np.isfinite(values)):
+                raise InputError(f"ISO-MME test {name}: channel {ch['code']} needs at least 2 finite samples")
+            if len(ch["code"]) != 16:
+                raise InputError(f"ISO-MME test {name}: channel code {ch['code']!r} is not 16 characters")
+            chn.append(_header_line(f"Name of channel {k:03d}", f"{ch['code']} / {ch['name']}"))
+            lines = [
+                _header_line("Name of the channel", ch["name"]),
+                _header_line("Channel code", ch["code"]),
+                _header_line("Unit", ch["unit"]),
+                _header_line("Reference system", ch.get("reference", "SAE J211 vehicle frame")),
+                _header_line("Pre-filter type", ch.get("prefilter", "none (simulation)")),
+                _header_line("Sampling interval", repr(float(ch["dt"]))),
+                _header_line("Time of first sample", repr(float(ch["t_first"]))),
+                _header_line("Reference channel", "implicit"),
+                _header_line("Number of samples", values.size),
+            ]
+            lines += [f"{v:.9g}" for v in values]
+            (cdir / f"{name}.{k:03d}").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        (cdir / f"{name}.chn").write_text("\n".join(chn) + "\n", encoding="utf-8")
+    return target
+
+
+def elbow_channels(traj) -> list[dict]:
+    """ISO-MME channels of an elbow trajectory (:class:`jaxelbow.elbow.rollout.Trajectory`): the hand
+    point's vertical displacement (J211 z, down positive, mm), the elbow angle from the horizontal
+    forearm (flexion positive, deg) and the active elbow torque (N*m). Main locations HAND (not in
+    RED B 1.6.2's list, which has no hand) and ELBJ, right side, test object and position undefined."""
+    t = np.asarray(traj.time, dtype=float)
+    dt = float(t[1] - t[0])
+    return [
+        dict(code=channel_code("HAND", "DS", "Z", fine1="RI"), name="hand grip point displacement z (down)", unit="mm",
+             t_first=float(t[0]), dt=dt, values=-np.asarray(traj.hand_y, dtype=float) * 1e3),
+        dict(code=channel_code("ELBJ", "AN", "Y", fine1="RI"), name="elbow angle from horizontal (flexion +)",
+             unit="deg", t_first=float(t[0]), dt=dt, values=np.degrees(np.asarray(traj.angle, dtype=float))),
+        dict(code=channel_code("ELBJ", "MO", "Y", fine1="RI"), name="elbow active torque (flexion +)", unit="Nm",
+             t_first=float(t[0]), dt=dt, values=np.asarray(traj.active_torque, dtype=float)),
+    ]
+
+
+#: Body output -> ISO-MME main location, fine location 1 (docs/formats.md "ISO-MME").
+BODY_LOCATIONS = {"head": ("HEAD", "00"), "t1": ("THSP", "UP"), "chest": ("CHST", "00"), "pelvis": ("PELV", "00")}
+
+
+def body_channels(out, occupant: str) -> list[dict]:
+    """ISO-MME channels of a whole-body run (:class:`jaxelbow.body.rollout.BodyOutputs`, J211 frame):
+    head CG, T1, upper sternum and H-point displacement x/y/z relative to the vehicle (mm), head and
+    thorax rotation about x/y/z (deg, right-handed about the J211 axes), total belt tension (N).
+    Test object 1, position 1 (driver, front left) or 3 (passenger, front right)."""
+    t = np.asarray(out.time, dtype=float)
+    dt = float(t[1] - t[0])
+    pos = {"driver": "1", "passenger": "3"}.get(occupant)
+    if pos is None:
+        raise InputError(f"occupant {occupant!r}; valid: driver, passenger")
+    pts = np.asarray(out.points, dtype=float)
+    chans = []
+    for i, (region, (main, fine1)) in enumerate(BODY_LOCATIONS.items()):
+        for j, axis in enumerate("XYZ"):
+            chans.append(dict(code=channel_code(main, "DS", axis, test_object="1", position=pos, fine1=fine1),
+                              name=f"{region} displacement {axis.lower()} (vehicle frame)", unit="mm",
+                              t_first=float(t[0]), dt=dt, values=pts[:, i, j] * 1e3))
+    for main, what, ang in (("HEAD", "head", out.head_angle), ("CHST", "thorax", out.torso_angle)):
+        a = np.degrees(np.asarray(ang, dtype=float))
+        for j, axis in enumerate("XYZ"):
+            chans.append(dict(code=channel_code(main, "AN", axis, test_object="1", position=pos),
+                              name=f"{what} rotation about {axis.lower()}", unit="deg", t_first=float(t[0]), dt=dt,
+                              values=a[:, j]))
+    chans.append(dict(code=channel_code("SEBE", "FO", "R", test_object="1", position=pos),
+                      name="belt tension (lap + shoulder)", unit="N", t_first=float(t[0]), dt=dt,
+                      values=np.asarray(out.belt_force, dtype=float)))
+    return chans
