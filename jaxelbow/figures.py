@@ -121,6 +121,30 @@ def plot_corridors(path, corridors: Mapping, *, label: str | None = None, respon
     return fig
 
 
+def plot_corridor_kinds(path, corridors: Mapping, arcs: Mapping, *, label: str | None = None, conditions=CONDITIONS):
+    """Both corridor kinds per condition: the time-based mean ± 1/± 2 SD bands (what CORA rates
+    against) and ARCGen's arc-length average with its 1 SD and 2 SD corridors as lines
+    (:mod:`jaxelbow.arclength`)."""
+    fig, axes = _figure(_title("Corridors: time-based (bands) and arc-length ARCGen (lines)", label))
+    for ax, cond in zip(axes, conditions):
+        ax.set_title(CONDITION_LABELS[cond], fontsize=10)
+        if cond not in corridors or cond not in arcs:
+            ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center")
+            continue
+        c = _corridor(corridors[cond])
+        t = _bands(ax, c, "C0", (0.12, 0.28), ("mean ±2 SD (time-based)", "mean ±1 SD (time-based)"))
+        ax.plot(t, np.asarray(c.mean) * 1e3, color="C0", lw=1.8, label="mean (time-based)")
+        a = arcs[cond]
+        ax.plot(a.average[:, 0] * 1e3, a.average[:, 1] * 1e3, color="C3", lw=1.8, ls="--", label="ARCGen average")
+        for k, (band, ls) in enumerate((("inner", "-"), ("outer", ":"))):
+            for j, side in enumerate(getattr(a, band)):
+                ax.plot(side[:, 0] * 1e3, side[:, 1] * 1e3, color="C3", lw=1.0, ls=ls,
+                        label=f"ARCGen {k + 1} SD" if j == 0 else None)
+        ax.legend(loc="lower right", fontsize=7)
+    _finish(fig, axes, path)
+    return fig
+
+
 def plot_simulation_vs_test(path, simulations: Mapping, corridors: Mapping, cora: Mapping, *,
                             label: str | None = None, paper_cora: Mapping | None = None,
                             sim_label: str = "simulation", title: str | None = None, conditions=CONDITIONS):

@@ -28,6 +28,14 @@ def register(sub) -> None:
     p.add_argument("--t-end", type=float, help="grid end [s] (default: min(1.0, earliest trial end))")
     p.add_argument("--pool-trials", action="store_true",
                    help="pool all trials instead of averaging each subject's trials first")
+    p.add_argument("--method", choices=("meansd", "arcgen"), default="meansd",
+                   help="meansd (default): mean +/- 1 and 2 SD on the time grid; arcgen: also the arc-length corridors "
+                   "of ARCGen (Hartlen & Cronin 2022; the optional GPL package: pip install 'jaxelbow[arcgen]'), "
+                   "written to --arc-out; CORA keeps rating against the time-based corridors")
+    p.add_argument("--arc-out", metavar="CSV", help="with --method arcgen: the arc-length corridors CSV (default: "
+                   "./corridors_arcgen.csv)")
+    p.add_argument("--arc-points", type=int, default=250, help="ARCGen resampling points (default 250)")
+    p.add_argument("--arc-resolution", type=int, default=250, help="ARCGen corridor grid resolution (default 250)")
     from ._common import add_isomme_args
 
     add_isomme_args(p)
@@ -35,6 +43,8 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..errors import InputError
+
     from ..dataset import condition_corridors, find_responses, is_synthetic, write_corridors
 
     from ._common import check_figure_path, check_output_path
@@ -50,12 +60,31 @@ def run(args: argparse.Namespace) -> int:
     # outputs first, before any work; a default never lands in the data folder or the shipped data
     out = check_output_path(args.out or "corridors.csv", "--out", explicit=args.out is not None,
                             inputs=[src if iso else src.parent])
+    arc_out = None
+    if args.method == "arcgen":
+        arc_out = check_output_path(args.arc_out or "corridors_arcgen.csv", "--arc-out",
+                                    explicit=args.arc_out is not None, inputs=[src if iso else src.parent])
+        if arc_out.resolve() == out.resolve():
+            raise InputError(f"--arc-out {arc_out} is the --out file")
+        from ..arclength import _arcgen
+
+        _arcgen()  # missing package: one line, before any work
+    elif args.arc_out is not None:
+        raise InputError("--arc-out needs --method arcgen")
     check_figure_path(args.plot)
     src, responses = load_responses(src, args)
     corridors = condition_corridors(responses, grid_dt=args.grid_dt, t_start=args.t_start, t_end=args.t_end,
                                     average_trials=not args.pool_trials)
     synthetic = is_synthetic(src)
+    arcs = None
+    if arc_out is not None:
+        from ..arclength import arcgen_corridors, write_arc_corridors
+
+        arcs = arcgen_corridors(responses, grid_dt=args.grid_dt, average_trials=not args.pool_trials,
+                                n_points=args.arc_points, resolution=args.arc_resolution)
     write_corridors(out, corridors)
+    if arcs is not None:
+        write_arc_corridors(arc_out, arcs)
     print(f"responses  {src} ({len(responses)} trials, subjects {responses.subjects()})"
           + ("  [SYNTHETIC virtual volunteers]" if synthetic else ""))
     print(f"statistic  {'all trials pooled' if args.pool_trials else 'per subject: trials averaged first'}; "
@@ -64,10 +93,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {cond:<20} grid {c.time[0]:.4f}..{c.time[-1]:.4f} s step {args.grid_dt:g} s ({c.time.size} points), "
               f"n = {n}, mean peak {c.mean.min() * 1e3:.1f} mm")
     print(f"corridors  {out}")
+    if arcs is not None:
+        print(f"arc-length {arc_out} (ARCGen, 1 and 2 SD; for figures and export: CORA rates the time-based corridors)")
     if args.plot:
-        from ..figures import plot_corridors
+        from ..figures import plot_corridor_kinds, plot_corridors
 
-        plot_corridors(args.plot, corridors, label="(synthetic virtual volunteers)" if synthetic else None,
-                       responses=responses)
+        label = "(synthetic virtual volunteers)" if synthetic else None
+        if arcs is not None:
+            plot_corridor_kinds(args.plot, corridors, arcs, label=label)
+        else:
+            plot_corridors(args.plot, corridors, label=label, responses=responses)
         print(f"figure     {args.plot}")
     return 0
