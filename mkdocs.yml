@@ -45,7 +45,7 @@ nav:
       - jaxelbow.sweep: api/sweep.md
       - jaxelbow.synth, synth_muscle: api/synth.md
       - jaxelbow.figures: api/figures.md
-      - jaxelbow.isomme, cfc, htmlreport, arclength: api/interop.md
+      - Interoperability (ISO-MME, CFC, report, ARCGen, LS-DYNA): api/interop.md
 
 # Broken links, links to pages outside the nav and unknown anchors are warnings, so --strict
 # turns them into errors.

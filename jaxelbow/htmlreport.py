@@ -17,7 +17,6 @@ from __future__ import annotations
 import base64
 import html
 import io
-import json
 import math
 from pathlib import Path
 from types import SimpleNamespace
@@ -26,10 +25,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["build_report", "write_report", "MIN_SCHEMA"]
-
-#: the first fit.json layout that records the protocol and the subject
-MIN_SCHEMA = 4
+__all__ = ["build_report", "write_report"]
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:2em auto;max-width:1100px;
@@ -72,28 +68,6 @@ def _table(header, rows, left: int = 1) -> str:
     body = "".join("<tr>" + "".join(f'<td class="l">{c}</td>' if i < left else f"<td>{c}</td>"
                                     for i, c in enumerate(r)) + "</tr>" for r in rows)
     return f"<table><tr>{head}</tr>{body}</table>"
-
-
-def _load_fit(path) -> dict:
-    p = Path(path)
-    try:
-        fit = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"--fit {path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"--fit {path}: cannot read ({exc})") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"--fit {path}: not JSON ({exc.msg} at line {exc.lineno})") from None
-    if not isinstance(fit, dict) or "schema_version" not in fit:
-        raise InputError(f"--fit {path}: not a jaxelbow fit.json (no schema_version)")
-    v = fit["schema_version"]
-    if not isinstance(v, int) or v < MIN_SCHEMA:
-        raise InputError(f"--fit {path}: schema_version {v!r} does not record the protocol and subject "
-                         f"(needs >= {MIN_SCHEMA}); rerun `jaxelbow fit` with this version")
-    for key in ("parameters", "protocol", "subject", "objective", "data", "structure", "scores"):
-        if key not in fit:
-            raise InputError(f"--fit {path}: missing key {key!r}")
-    return fit
 
 
 def _responses(fit: dict, fit_path: Path, data):
@@ -164,7 +138,9 @@ def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
     from .reference import iso_score, references_from_responses, score
 
     fit_path = Path(fit_path)
-    fit = _load_fit(fit_path)
+    from .fit.report import read_fit_json
+
+    fit = read_fit_json(fit_path)
     try:
         protocol = Protocol(**fit["protocol"])
         subject = Subject(**fit["subject"])

@@ -1,7 +1,9 @@
-"""``jaxelbow export --model body --format mjcf``: a file MuJoCo loads, the same plant, one-line errors."""
+"""``jaxelbow export``: body and elbow MJCF files MuJoCo loads (the same plants), the elbow's LS-DYNA
+fragment (fixed-format cards whose numbers round-trip through the unit conversion), one-line errors."""
 
 import mujoco
 import numpy as np
+import pytest
 
 from jaxelbow.body.builder import build_model
 from jaxelbow.cli import main
@@ -23,10 +25,105 @@ def test_body_mjcf_loads_in_mujoco_and_is_the_built_plant(tmp_path, capsys):
 
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "x.xml"
-    for argv, word in ((["--model", "elbow", "--format", "mjcf"], "'elbow'"),
-                       (["--model", "body", "--format", "lsdyna"], "'lsdyna'"),
+    old = tmp_path / "old.json"
+    old.write_text('{"schema_version": 3}')
+    for argv, word in ((["--model", "arm", "--format", "mjcf"], "'arm'"),
+                       (["--model", "body", "--format", "lsdyna"], "--format lsdyna is not built"),
+                       (["--model", "body", "--format", "step"], "'step'"),
+                       (["--model", "body", "--format", "mjcf", "--condition", "open_eye_tensed"], "--condition applies"),
+                       (["--model", "elbow", "--format", "lsdyna", "--condition", "sleepy"], "sleepy"),
+                       (["--model", "elbow", "--format", "lsdyna", "--height-m", "1.9"], "apply to --model body"),
+                       (["--model", "elbow", "--format", "lsdyna", "--fit", str(old)], "schema_version 3"),
                        (["--model", "body", "--format", "mjcf", "--height-m", "2.5"], "2.5")):
         assert main(["export", *argv, "--out", str(out)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and word in err[0], err
         assert not out.exists()
+
+
+def _fit_json(tmp_path, params, condition="closed_eye_tensed"):
+    """A minimal schema-4 fit.json (what export reads of it) with ``params`` for ``condition``."""
+    import dataclasses
+    import json
+
+    from jaxelbow.elbow.protocol import Protocol
+
+    payload = {"schema_version": 4, "parameters": {condition: dict(params._asdict())},
+               "protocol": dataclasses.asdict(Protocol()), "subject": {"height_m": 1.80, "forearm_hand_kg": 1.9},
+               "objective": "mean", "data": {}, "structure": {}, "scores": {}}
+    path = tmp_path / "fit.json"
+    path.write_text(json.dumps(payload))
+    return path
+
+
+def test_elbow_lsdyna_fragment_parses_and_round_trips(tmp_path, capsys):
+    from jaxelbow.elbow.anthropometry import Subject
+    from jaxelbow.elbow.dynamics import build_plant
+    from jaxelbow.elbow.export import LSDYNA_PARAMETERS
+    from jaxelbow.elbow.presets import preset
+    from jaxelbow.elbow.protocol import Protocol
+    from jaxelbow.lsdyna import CONVERSIONS, parse_keywords
+
+    params = preset("closed_eye_tensed")._replace(k=2.5, c_ext=1.2, c_flex=0.7, kp=47.3, ki=13.1, kd=0.4,
+                                                  latency=0.0412)
+    out = tmp_path / "elbow.k"
+    assert main(["export", "--model", "elbow", "--format", "lsdyna", "--fit", str(_fit_json(tmp_path, params)),
+                 "--condition", "closed_eye_tensed", "--out", str(out)]) == 0
+    text = out.read_text()
+    blocks = parse_keywords(text)  # every line fixed format, <= 80 columns
+    kws = [k for k, _ in blocks]
+    assert kws == ["*KEYWORD", "*PARAMETER", "*DEFINE_CURVE_TITLE", "*DEFINE_CURVE_TITLE",
+                   "*CONSTRAINED_JOINT_STIFFNESS_GENERALIZED", "*END"]
+    for si, (unit, factor) in CONVERSIONS.items():  # the conversion table is in the header
+        if si in ("N*m", "N*m/rad", "N*m*s/rad", "N*m/(rad*s)", "s"):
+            assert any(line.startswith("$") and si in line and unit in line and f"x {factor:g}" in line
+                       for line in text.splitlines()), si
+    values = {c[0].split()[1]: float(c[1]) for c in blocks[1][1]}
+    si = dict(params._asdict(), hold_torque=float(build_plant(Subject(1.80, 1.9), Protocol()).hold_torque))
+    for name, (field, unit, _) in LSDYNA_PARAMETERS.items():
+        back = values[name] / CONVERSIONS[unit][1]  # back to SI through the table
+        assert back == pytest.approx(si[field], rel=1e-6), name
+    assert values["jxdelay"] == pytest.approx(41.2) and values["jxki"] == pytest.approx(0.0131)
+    moment, damping = ([[float(x) for x in card] for card in b[1][2:]] for b in blocks[2:4])
+    assert int(blocks[2][1][1][0]) == 9001 and int(blocks[3][1][1][0]) == 9002
+    for a, o in moment:
+        assert o == pytest.approx(2.5 * a)  # kN*mm per rad = N*m per rad
+    for rate, o in damping:  # rad/ms -> N*m*s/rad x 1000
+        assert o == pytest.approx((1200.0 if rate < 0 else 700.0) * rate)
+    joint = blocks[4][1]
+    assert joint[0][1:5] == ["&jxpida", "&jxpidb", "&jxcida", "&jxcidb"] and joint[1][0] == "9001" and joint[1][3] == "9002"
+
+
+def test_elbow_mjcf_plant_drops_like_the_elbow_model_in_c_mujoco(tmp_path, capsys):
+    """Controller off (K = 0, holding torque only) and symmetric damping: the exported plant in C
+    MuJoCo (RK4) follows jaxelbow's simulation (Heun) within 10 µm over 1 s."""
+    import jax
+
+    import jaxelbow as je
+    from jaxelbow.elbow.dynamics import build_plant
+    from jaxelbow.elbow.anthropometry import AVERAGE_SUBJECT
+    from jaxelbow.elbow.protocol import Protocol
+    from jaxelbow.elbow.presets import preset
+
+    params = preset("open_eye_relaxed")._replace(kp=0.0, ki=0.0, kd=0.0, k=2.0, c_flex=0.5, c_ext=0.5)
+    out = tmp_path / "elbow.xml"
+    assert main(["export", "--model", "elbow", "--format", "mjcf", "--fit", str(_fit_json(tmp_path, params,
+                 "open_eye_relaxed")), "--condition", "open_eye_relaxed", "--out", str(out)]) == 0
+    assert "NOT in this file" in out.read_text() and "delayed PID" in out.read_text()
+    m = mujoco.MjModel.from_xml_path(str(out))
+    d = mujoco.MjData(m)
+    from jaxelbow.elbow.anthropometry import Subject
+
+    subject = Subject(1.80, 1.9)
+    d.ctrl[0] = float(build_plant(subject, Protocol()).hold_torque)
+    site = m.site("hand_grip").id
+    z = [0.0]
+    for _ in range(1000):
+        mujoco.mj_step(m, d)
+        mujoco.mj_kinematics(m, d)
+        z.append(d.site_xpos[site][2])
+    with jax.enable_x64(True):
+        y = np.asarray(je.simulate(params, subject=subject).hand_y)
+    assert y.min() < -0.2  # it falls: the comparison is not trivial
+    np.testing.assert_allclose(np.asarray(z), y, atol=1e-5)
+    assert AVERAGE_SUBJECT.height_m != subject.height_m  # the fit's subject, not the default, was exported

@@ -1,8 +1,11 @@
 """``jaxelbow export``: write a model in a format other tools read.
 
-Built: ``--model body --format mjcf``, the whole-body occupant's MuJoCo model (the plant: segments,
-joints, sites, the seated posture as keyframe 0), for MuJoCo's viewer or a C MuJoCo run. A comment
-at the top of the file lists what jaxelbow adds at run time and the file does not hold.
+``--model elbow --format lsdyna``: an LS-DYNA keyword fragment (kN-mm-ms) of the elbow's passive
+element and controller constants (jaxelbow.elbow.export); ``--model elbow --format mjcf``: the
+elbow plant for C MuJoCo; ``--model body --format mjcf``: the whole-body occupant's MuJoCo model
+(segments, joints, sites, the seated posture as keyframe 0). The elbow's parameters are a
+condition's preset, or with ``--fit fit.json`` that fit's values (and subject and protocol). Each file
+says at its top what jaxelbow adds at run time and the file does not hold.
 """
 
 from __future__ import annotations
@@ -13,8 +16,8 @@ from ..errors import InputError
 
 ORDER = 85
 
-MODELS = ("body",)
-FORMATS = ("mjcf",)
+MODELS = ("elbow", "body")
+FORMATS = ("mjcf", "lsdyna")
 
 _HEADER = """<!--
   jaxelbow whole-body occupant: the plant only ({subject}; posture {posture}; keyframe 0 = the posture).
@@ -39,10 +42,12 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("export", help="write a model for other tools (MuJoCo MJCF)",
                               description=__doc__.replace("``", ""),
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--model", required=True, help=f"which model: {', '.join(MODELS)} (the elbow's export is not built yet)")
+    p.add_argument("--model", required=True, help=f"which model: {', '.join(MODELS)}")
     p.add_argument("--format", required=True, help=f"file format: {', '.join(FORMATS)}")
     p.add_argument("--out", required=True, metavar="FILE", help="output file (replaced atomically)")
     p.add_argument("--occupant", default="driver", help="body posture: driver | passenger (default driver)")
+    p.add_argument("--fit", metavar="FIT.json", help="elbow: take the parameters, subject and protocol of this fit")
+    p.add_argument("--condition", help="elbow: which condition's parameters (default open_eye_tensed)")
     add_body_subject_args(p)
     p.set_defaults(func=run)
 
@@ -57,6 +62,14 @@ def run(args: argparse.Namespace) -> int:
     if args.occupant not in ("driver", "passenger"):
         raise InputError(f"--occupant {args.occupant!r}; valid: driver, passenger")
     check_output_path(args.out, "--out")
+    if args.model == "elbow":
+        return _elbow(args)
+    for opt in ("fit", "condition"):
+        if getattr(args, opt) is not None:
+            raise InputError(f"--{opt} applies to --model elbow")
+    if args.format == "lsdyna":
+        raise InputError("--model body --format lsdyna is not built (the body's 14 joints would each need a part "
+                         "and a coordinate system of your FE model); use --format mjcf")
     subject = body_subject_from_args(args)
     from ..body.builder import build_spec
 
@@ -70,4 +83,43 @@ def run(args: argparse.Namespace) -> int:
     with atomic_write(args.out, encoding="utf-8") as fh:
         fh.write(header + head + sep + rest if not head.startswith("<?xml") else head + sep + header + rest)
     print(f"wrote {args.out}")
+    return 0
+
+
+def _elbow(args) -> int:
+    from .._io import atomic_write
+    from ..elbow.anthropometry import AVERAGE_SUBJECT, Subject, validate_subject
+    from ..elbow.model import ELBOW
+    from ..elbow.presets import CONDITIONS
+    from ..elbow.protocol import Protocol
+
+    if args.occupant != "driver" or (args.height_m, args.body_mass_kg, args.sex) != (1.75, 75.0, "male"):
+        raise InputError("--occupant, --height-m, --body-mass-kg and --sex apply to --model body (the elbow takes "
+                         "its subject from --fit, or the average subject of Table 1)")
+    condition = args.condition or CONDITIONS[0]
+    ELBOW.preset(condition)  # an unknown name: one line
+    subject, protocol = AVERAGE_SUBJECT, Protocol()
+    if args.fit is not None:
+        from ..fit.report import read_fit_json
+
+        fit = read_fit_json(args.fit)
+        if condition not in fit["parameters"]:
+            raise InputError(f"--condition {condition!r} is not in {args.fit} (has {', '.join(fit['parameters'])})")
+        try:
+            params = ELBOW.Params(**{k: float(v) for k, v in fit["parameters"][condition].items()})
+            subject, protocol = Subject(**fit["subject"]), Protocol(**fit["protocol"])
+        except TypeError as exc:
+            raise InputError(f"--fit {args.fit}: does not match this version ({exc})") from None
+        validate_subject(subject)
+        label = f"fit {args.fit}, {condition}"
+    else:
+        params = ELBOW.preset(condition)
+        label = f"preset {condition} (Table 3)"
+    from ..elbow.export import lsdyna_fragment, mjcf_plant
+
+    text = (lsdyna_fragment if args.format == "lsdyna" else mjcf_plant)(params, subject=subject, protocol=protocol,
+                                                                          label=label)
+    with atomic_write(args.out, encoding="utf-8") as fh:
+        fh.write(text)
+    print(f"wrote {args.out} ({args.format}, elbow, {label})")
     return 0

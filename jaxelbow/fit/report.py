@@ -9,17 +9,21 @@ from typing import Mapping
 import numpy as np
 
 from .._io import atomic_write
+from ..errors import InputError
 from ..metrics import CoraRating
 from ..elbow.presets import CONDITIONS, PAPER_CORA
 from .optimize import FitResult
 
 __all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warnings", "BOUND_FRACTION",
-           "SCHEMA_VERSION", "provenance", "file_sha256", "read_truth", "json_safe"]
+           "SCHEMA_VERSION", "MIN_REPLAY_SCHEMA", "read_fit_json", "provenance", "file_sha256", "read_truth", "json_safe"]
 
 #: fit.json layout version (docs/formats.md); 2 added intervals, provenance and the truth block; 3 the
 #: truth block's "kind" (pid | muscle) and the muscle generator's neural control; 4 the "protocol" and
 #: "subject" blocks and the data block's "reader" (what `jaxelbow report` needs to re-simulate and re-read)
 SCHEMA_VERSION = 4
+
+#: the first fit.json layout that records the protocol and the subject (what a replay needs)
+MIN_REPLAY_SCHEMA = 4
 
 #: a fitted quantity this close to a bound (share of its bound range) is flagged
 BOUND_FRACTION = 0.01
@@ -417,3 +421,29 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
             lines.append(f"  {c} alone (7 parameters): condition number {d['condition_number']:.3g}, "
                          f"{top['a']}~{top['b']} {top['correlation']:+.4f}")
     return "\n".join(lines)
+
+
+def read_fit_json(path, option: str = "--fit") -> dict:
+    """A fit.json of schema :data:`MIN_REPLAY_SCHEMA` or later (it records the protocol and subject a
+    replay needs), checked; every problem is one line naming ``option`` and the file."""
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        fit = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{option} {path}: file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{option} {path}: cannot read ({exc})") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{option} {path}: not JSON ({exc.msg} at line {exc.lineno})") from None
+    if not isinstance(fit, dict) or "schema_version" not in fit:
+        raise InputError(f"{option} {path}: not a jaxelbow fit.json (no schema_version)")
+    v = fit["schema_version"]
+    if not isinstance(v, int) or v < MIN_REPLAY_SCHEMA:
+        raise InputError(f"{option} {path}: schema_version {v!r} does not record the protocol and subject "
+                         f"(needs >= {MIN_REPLAY_SCHEMA}); rerun `jaxelbow fit` with this version")
+    for key in ("parameters", "protocol", "subject", "objective", "data", "structure", "scores"):
+        if key not in fit:
+            raise InputError(f"{option} {path}: missing key {key!r}")
+    return fit
