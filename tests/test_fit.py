@@ -148,9 +148,21 @@ def test_fit_command_line(tmp_path, capsys):
 
     # the HTML validation report re-simulates from fit.json and re-scores against the same data
     report = tmp_path / "report.html"
-    assert main(["report", "--fit", str(out / "fit.json"), "--out", str(report)]) == 0, capsys.readouterr().err
+    import pandas as pd
+
+    sweep = pd.DataFrame({"condition": ["closed_eye_tensed"] * 3, "kp_N_m_per_rad": [40.0, 50.0, 60.0],
+                          "peak_mm": [-90.0, -80.0, -70.0], "cora_total": [0.71, 0.93, 0.82], "status": ["ok"] * 3})
+    sweep.to_parquet(tmp_path / "sweep.parquet")
+    assert main(["report", "--fit", str(out / "fit.json"), "--out", str(report), "--sweep",
+                 str(tmp_path / "sweep.parquet")]) == 0, capsys.readouterr().err
     capsys.readouterr()
-    _check_report(report.read_text(encoding="utf-8"), saved)
+    text = report.read_text(encoding="utf-8")
+    sweep_part = text[text.index("<h2>Sweep"):]
+    text = text[:text.index("<h2>Sweep")] + text[text.index("<h2>Provenance"):]
+    _check_report(text, saved)
+    # the sweep's best set by CORA comes first, with its figure
+    assert sweep_part.index("0.9300") < sweep_part.index("0.8200") < sweep_part.index("0.7100")
+    assert "data:image/png;base64," in sweep_part and "3 parameter sets, 3 finite" in sweep_part
     # bad input: one line, exit 2, nothing written
     old = dict(saved, schema_version=3)
     (tmp_path / "old.json").write_text(json.dumps(old))
