@@ -68,6 +68,7 @@ class Reference:
     cora_options: CoraOptions = CoraOptions()
     n_subjects: int | None = None
     source: str = "<memory>"
+    t0: float = 0.0  # time of the protocol's output sample 0 [s] (a body record with a pre-tensioner starts before 0)
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -83,7 +84,7 @@ class Reference:
 
     @property
     def time(self) -> np.ndarray:
-        return np.arange(self.i0, self.i1) * self.dt
+        return self.t0 + np.arange(self.i0, self.i1) * self.dt
 
     @property
     def channel_names(self) -> tuple[str, ...]:
@@ -163,17 +164,23 @@ def score(reference: Reference, response, method: str = "exact", *, soft: SoftCo
 # --------------------------------------------------------------------------- building
 
 
+def _t0(protocol) -> float:
+    """Time of the protocol's output sample 0 [s]: 0, or a body protocol's ``t_start``."""
+    return float(getattr(protocol, "t_start", 0.0))
+
+
 def _window(ranges: Sequence[tuple[float, float]], protocol, interval, source: str) -> tuple[int, int]:
     lo = max(r[0] for r in ranges)
     hi = min(r[1] for r in ranges)
     if interval is not None:
         lo, hi = max(lo, float(interval[0])), min(hi, float(interval[1]))
-    t_sim = np.arange(protocol.n_outputs) * protocol.output_dt
+    t_sim = _t0(protocol) + np.arange(protocol.n_outputs) * protocol.output_dt
     tol = 1e-9
     inside = np.flatnonzero((t_sim >= lo - tol) & (t_sim <= hi + tol))
     if inside.size < 10:
         raise InputError(f"reference {source} covers [{lo:.4g}, {hi:.4g}] s, which holds {inside.size} simulation "
-                         f"samples of the protocol (0-{protocol.duration:g} s every {protocol.output_dt:g} s); need >= 10")
+                         f"samples of the protocol ({_t0(protocol):g}-{protocol.duration:g} s every "
+                         f"{protocol.output_dt:g} s); need >= 10")
     return int(inside[0]), int(inside[-1]) + 1
 
 
@@ -226,7 +233,7 @@ def references_from_corridors(corridors: Mapping, protocol, *, conditions: Seque
     out = {}
     for c in conditions:
         i0, i1 = window if common else _window(ranges[c], protocol, interval, f"{source} ({c})")
-        t = np.arange(i0, i1) * protocol.output_dt
+        t = _t0(protocol) + np.arange(i0, i1) * protocol.output_dt
         w = _weights(list(per[c]), weights)
         chans = []
         for name, corr in per[c].items():
@@ -239,7 +246,7 @@ def references_from_corridors(corridors: Mapping, protocol, *, conditions: Seque
                 tr = np.stack([_on_grid(t, tt, y) for y in np.atleast_2d(ys)])
             chans.append(ChannelReference(name, w[name], on.mean, on, tr))
         out[c] = Reference(c, i0, i1, protocol.output_dt, tuple(chans), mode, cora_options,
-                           None if n_subjects is None else n_subjects.get(c), source)
+                           None if n_subjects is None else n_subjects.get(c), source, _t0(protocol))
     return out
 
 
@@ -376,7 +383,7 @@ def reference_from_traces(condition: str, traces: Mapping, protocol, *, weights:
             raise InputError(f"reference {source} ({name}): the test trace has non-finite values")
         clean[name] = (t, y)
     i0, i1 = _window([(float(t[0]), float(t[-1])) for t, _ in clean.values()], protocol, interval, source)
-    grid = np.arange(i0, i1) * protocol.output_dt
+    grid = _t0(protocol) + np.arange(i0, i1) * protocol.output_dt
     w = _weights(list(clean), weights)
     chans = tuple(ChannelReference(name, w[name], _on_grid(grid, t, y)) for name, (t, y) in clean.items())
-    return Reference(condition, i0, i1, protocol.output_dt, chans, "mean", cora_options, None, source)
+    return Reference(condition, i0, i1, protocol.output_dt, chans, "mean", cora_options, None, source, _t0(protocol))

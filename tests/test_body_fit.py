@@ -24,8 +24,30 @@ def test_body_is_a_model():
         for name in BODY.fit_params:  # every preset lies inside its bounds
             lo, hi = BODY_BOUNDS[name]
             assert lo <= float(getattr(p, name)) <= hi, (c, name)
-    with pytest.raises(InputError, match="pre-tensioned belt is not supported"):
-        BODY.validate(BODY.preset("relaxed_unaware"), BodyProtocol(belt="pretensioned"))
+    BODY.validate(BODY.preset("relaxed_unaware"), BodyProtocol(belt="pretensioned"))  # the record starts before 0
+    with pytest.raises(InputError, match="keep_settling off"):
+        BODY.validate(BODY.preset("relaxed_unaware"), BodyProtocol(keep_settling=True))
+    with pytest.raises(InputError, match="'pretensioned' is not supported in sweeps"):
+        BODY.protocol_from_table("s.toml", {"belt": "pretensioned"})
+
+
+def test_a_pretensioned_record_is_scored_on_its_own_time_axis():
+    """With a pre-tensioned belt the body's record starts before the pulse (t_start < 0): a reference
+    keeps the traces' times (from the pulse onset), so a response equal to the trace rates 1."""
+    from jaxelbow.reference import score
+
+    protocol = BodyProtocol(belt="pretensioned")
+    assert protocol.t_start < -0.1
+    t_sim = protocol.times()
+    t = np.linspace(-0.1, 0.4, 200)
+    trace = 0.1 * np.sin(2 * np.pi * 2 * (t + 0.1)) * np.exp(-t)
+    ref = reference_from_traces("relaxed_unaware", {"head_x": (t, trace)}, protocol)
+    assert ref.time[0] == pytest.approx(-0.1, abs=protocol.output_dt) and ref.time[-1] <= 0.4 + 1e-9
+    np.testing.assert_allclose(ref.time, t_sim[ref.i0:ref.i1], atol=1e-12)
+    y = np.interp(t_sim, t, trace)
+    assert float(score(ref, {"head_x": y[None]}).total[0]) == pytest.approx(1.0, abs=1e-6)
+    shifted = np.interp(t_sim - protocol.t_start, t, trace)  # the old reading: sample 0 taken as t = 0
+    assert float(score(ref, {"head_x": shifted[None]}).total[0]) < 0.9
 
 
 def test_traces_round_trip_and_units(tmp_path):

@@ -34,7 +34,7 @@ def test_head_peak_gradient_matches_finite_differences():
     from jaxelbow.body.rollout import BodyProtocol, _compiled, plant_for
     from jaxelbow.body.scenario import load_scenario
 
-    sc = dataclasses.replace(load_scenario("braking"), settle_s=0.5, duration_s=0.4)  # the head peaks near 300 ms
+    sc = dataclasses.replace(load_scenario("braking"), settle_s=0.3, duration_s=0.4)  # the head peaks near 300 ms
     with jax.enable_x64(True):
         protocol = BodyProtocol(scenario=sc)
         plant = plant_for(None, "driver")

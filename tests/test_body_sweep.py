@@ -166,8 +166,14 @@ def test_body_population_command_writes_corridors_summary_and_figure(tmp_path, c
     from jaxelbow.cli import main
 
     out = tmp_path / "pop"
+    # test traces (made up here, not a measurement): forward head motion and flexion over 250 ms
+    t = np.linspace(0.0, 0.25, 26)
+    test = tmp_path / "test_traces.csv"
+    test.write_text("condition,channel,unit,time_s,value\n" + "".join(
+        f"relaxed_unaware,{ch},{unit},{ti:.3f},{amp * (1 - np.cos(np.pi * ti / 0.25)) / 2:.4f}\n"
+        for ch, unit, amp in (("head_x", "mm", 90.0), ("head_pitch", "deg", 25.0)) for ti in t))
     args = ["population", "--model", "body", "--n-subjects", "10", "--conditions", "relaxed_unaware",
-            "--duration-s", "0.25", "--settle-s", "0.3", "--out", str(out)]
+            "--duration-s", "0.25", "--settle-s", "0.3", "--out", str(out), "--reference", str(test)]
     assert main(args) == 0
     printed = capsys.readouterr().out
     assert "head_x_peak_mm" in printed and "wrote" in printed
@@ -186,10 +192,31 @@ def test_body_population_command_writes_corridors_summary_and_figure(tmp_path, c
     assert (head["inner_lower"] <= head["mean"]).all() and (head["mean"] <= head["inner_upper"]).all()
     assert 50 < head["mean"].max() < 200  # forward head excursion by 250 ms of 1.1 g braking
     assert (out / "body_population.png").stat().st_size > 20_000
+    # scored against the test traces: the summary's CORA is that of the written predicted means
+    import jax
+
+    from jaxelbow.body.data import read_body_traces
+    from jaxelbow.body.rollout import BodyProtocol
+    from jaxelbow.body.scenario import load_scenario
+    from jaxelbow.reference import reference_from_traces, score
+
+    entry = summary["conditions"]["relaxed_unaware"]
+    assert entry["test_channels"] == ["head_x", "head_pitch"] and "CORA of the predicted mean" in printed
+    sc = load_scenario("braking")
+    import dataclasses
+
+    protocol = BodyProtocol(scenario=dataclasses.replace(sc, duration_s=0.25, settle_s=0.3), max_latency=0.125)
+    ref = reference_from_traces("relaxed_unaware", read_body_traces(test)["relaxed_unaware"], protocol)
+    pred = {ch: (corr[corr["channel"] == ch]["mean"].to_numpy() * (1e-3 if ch == "head_x" else np.pi / 180))[None]
+            for ch in ("head_x", "head_pitch")}
+    with jax.enable_x64(True):
+        expect = float(score(ref, pred).total[0])
+    assert 0.0 < entry["cora_vs_test"] < 1.0
+    assert entry["cora_vs_test"] == pytest.approx(expect, abs=2e-3)  # the CSV keeps 3-4 significant digits
 
 
 @pytest.mark.parametrize("extra, msg", [
-    (["--reference", "x.csv"], "not built yet"),
+    (["--reference", "x.csv"], "body test data not found: x.csv"),
     (["--forearm-hand", "1.7", "0.1"], "--forearm-hand applies to the elbow"),
     (["--female-share", "1.5"], "female_share=1.5"),
     (["--scenario", "elbow-jerk"], "vehicle scenario"),

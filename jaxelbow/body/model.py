@@ -91,9 +91,8 @@ class BodyModel:
 
         if not isinstance(protocol, BodyProtocol):
             raise InputError(f"protocol must be a BodyProtocol, got {type(protocol).__name__}")
-        if protocol.t_start != 0 or protocol.keep_settling:
-            raise InputError("fits and sweeps of the body take records that start at t = 0 (standard belt, "
-                             "keep_settling off); a pre-tensioned belt is not supported there yet")
+        if protocol.keep_settling:
+            raise InputError("fits and sweeps of the body take the record after settling (keep_settling off)")
         _validate(params, protocol)
 
     def simulate_channels(self, params, subject=DEFAULT_BODY_SUBJECT, protocol: BodyProtocol = BodyProtocol(), *,
@@ -200,9 +199,14 @@ class BodyModel:
                     raise InputError(f"{where}: {k}={t[k]!r} must be a name")
                 kw[k] = t[k]
         try:
-            return BodyProtocol(scenario=sc, **kw)
+            protocol = BodyProtocol(scenario=sc, **kw)
         except InputError as exc:
             raise InputError(f"{where}: {exc}") from None
+        if protocol.t_start != 0:
+            raise InputError(f"{where}: belt = 'pretensioned' is not supported in sweeps yet (the table's peak times "
+                             "count from the record's start); sweep the standard belt, or fit the pre-tensioned record "
+                             "with `jaxelbow body fit --belt pretensioned`")
+        return protocol
 
     def output_times(self, protocol: BodyProtocol):
         return jnp.asarray(protocol.times())

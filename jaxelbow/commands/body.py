@@ -83,6 +83,9 @@ def _register_fit(sub) -> None:
     f.add_argument("--weights", default=None, help="channel weights, e.g. head_x=2,t1_x=1 (default equal)")
     f.add_argument("--scenario", default="braking", help="vehicle scenario (default braking)")
     f.add_argument("--occupant", default="driver", help="driver | passenger (default driver)")
+    f.add_argument("--belt", default="standard", help="standard | pretensioned (default standard; pretensioned: the "
+                   "scenario's pre-tensioner fires before the pulse and the record starts then: test traces keep their "
+                   "time from the pulse onset, negative before it)")
     f.add_argument("--duration-s", type=float, default=0.5, help="record length after the onset [s] (default 0.5)")
     f.add_argument("--settle-s", type=float, default=1.0, help="settling on the seat before the onset [s] "
                    "(default 1.0; every fit step simulates it again)")
@@ -149,7 +152,7 @@ def run_fit(args) -> int:
     from ..fit.structure import free_structure
     from ..reference import reference_from_traces
 
-    protocol = BodyProtocol(scenario=sc, occupant=args.occupant)
+    protocol = BodyProtocol(scenario=sc, occupant=args.occupant, belt=args.belt)
     truth = None
     if args.data is None:
         truth = {c: BODY.preset(c)._replace(**SYNTHETIC_TRUTH) for c in conditions}
@@ -178,7 +181,8 @@ def run_fit(args) -> int:
     payload = {
         "model": "body", "synthetic": truth is not None, "data": source, "conditions": conditions,
         "channels": channels, "weights": {ch.name: ch.weight for ch in refs[conditions[0]].channels},
-        "scenario": args.scenario, "occupant": args.occupant, "duration_s": args.duration_s, "settle_s": args.settle_s,
+        "scenario": args.scenario, "occupant": args.occupant, "belt": args.belt, "duration_s": args.duration_s,
+        "settle_s": args.settle_s, "record_start_s": protocol.t_start,
         "subject": {"height_m": args.height_m, "body_mass_kg": args.body_mass_kg, "sex": args.sex},
         "free": {q.name: {"value": result.values[q.name], "unit": q.unit, "bounds": list(result.bounds[q.name]),
                           "start": q.paper,

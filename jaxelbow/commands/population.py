@@ -42,7 +42,8 @@ def register(sub) -> None:
                    help="conditions (default all four of the model)")
     p.add_argument("--reference", metavar="CSV|DIR",
                    help="test corridors: a corridors CSV, a responses CSV or a dataset directory "
-                   "(default: the shipped SYNTHETIC virtual volunteers); 'none' for no comparison")
+                   "(default: the shipped SYNTHETIC virtual volunteers); 'none' for no comparison; for --model body a "
+                   "body test-trace CSV (condition,channel,unit,time_s,value; default none)")
     p.add_argument("--out", metavar="DIR", help="output folder (default ./population)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--height", nargs=2, type=float, metavar=("MEAN_M", "SD_M"), help="stature distribution [m]")
@@ -312,9 +313,6 @@ def _run_body(args, out) -> int:
 
     if args.forearm_hand:
         raise InputError("--forearm-hand applies to the elbow; the body population samples --body-mass")
-    if args.reference is not None and args.reference.lower() != "none":
-        raise InputError(f"--reference {args.reference}: comparing a body population with test corridors is not built "
-                         "yet (the body population predicts corridors only)")
     args.scenario, args.occupant = args.scenario or "braking", args.occupant or "driver"
     from .body import vehicle_scenario
 
@@ -323,13 +321,21 @@ def _run_body(args, out) -> int:
     opts = PopulationOptions(n_subjects=args.n_subjects, seed=args.seed, height_m=tuple(args.height) if args.height else None,
                              body_mass_kg=tuple(args.body_mass) if args.body_mass else None,
                              female_share=args.female_share, cv=args.cv, latency_sd=args.latency_sd)
-    res = run_population(args.conditions, opts, None, protocol, model="body", progress=True)
+    refs = None
+    if args.reference is not None and args.reference.lower() != "none":
+        refs = _body_references(args.reference, args.conditions, protocol)
+    res = run_population(args.conditions, opts, refs, protocol, model="body", progress=True)
     out.mkdir(parents=True, exist_ok=True)
 
     write_body_corridors(out / "predicted_corridors.csv", res)
-    _write_summary(out, res, {}, model="body", scenario=sc.name, occupant=args.occupant, duration_s=sc.duration_s,
-                   settle_s=sc.settle_s, note="model predictions of a sampled population; no test data are involved")
-    plot_body_population(out / "body_population.png", res, scenario=f"{sc.name}, {args.occupant}")
+    per = {} if refs is None else {c: {"cora_vs_test": e["cora_vs_test"],
+                                       "test_channels": list(refs[c].channel_names)} for c, e in res["conditions"].items()}
+    note = ("model predictions of a sampled population; no test data are involved" if refs is None else
+            f"model predictions of a sampled population; cora_vs_test: exact CORA of the predicted mean against the "
+            f"test traces of {args.reference} (channels equally weighted)")
+    _write_summary(out, res, per, model="body", scenario=sc.name, occupant=args.occupant, duration_s=sc.duration_s,
+                   settle_s=sc.settle_s, note=note, reference=None if refs is None else str(args.reference))
+    plot_body_population(out / "body_population.png", res, scenario=f"{sc.name}, {args.occupant}", references=refs)
     d = res["distribution"]
     print(f"body population: N = {opts.n_subjects}, stature {d['height_m'][0]:.3f} ± {d['height_m'][1]:.3f} m, body mass "
           f"{d['body_mass_kg'][0]:.1f} ± {d['body_mass_kg'][1]:.1f} kg, female share {opts.female_share:g}, control cv "
@@ -339,8 +345,31 @@ def _run_body(args, out) -> int:
         for name, sh in e["shares"].items():
             print(f"{c:<18}{name:<22}{float(np.mean(e[name])):>9.2f}{sh['sd']:>8.2f}{sh['anthropometry']:>10.3f}"
                   f"{sh['control']:>11.3f}{sh['interaction']:>10.3f}")
+    if refs is not None:
+        for c, e in res["conditions"].items():
+            print(f"{c:<18}CORA of the predicted mean vs {args.reference} ({', '.join(refs[c].channel_names)}): "
+                  f"{e['cora_vs_test']:.3f}")
     print(f"wrote {out}/{', '.join(BODY_OUTPUT_FILES)}")
     return 0
+
+
+def _body_references(path, conditions, protocol) -> dict:
+    """``{condition: Reference}`` of body test traces (docs/formats.md) on the population's channels."""
+    from ..body.data import read_body_traces
+    from ..reference import reference_from_traces
+    from ..sweep.population import BodyDesign
+
+    traces = read_body_traces(path)
+    refs = {}
+    for c in conditions:
+        if c not in traces:
+            raise InputError(f"--reference {path}: no traces for condition {c!r} (has {', '.join(traces)})")
+        have = {ch: traces[c][ch] for ch in BodyDesign.corridor_channels if ch in traces[c]}
+        if not have:
+            raise InputError(f"--reference {path}: {c} has none of the population's channels "
+                             f"({', '.join(BodyDesign.corridor_channels)}); it has {', '.join(traces[c])}")
+        refs[c] = reference_from_traces(c, have, protocol, source=str(path))
+    return refs
 
 
 def _write_summary(out, res, per_condition: dict, **top) -> None:

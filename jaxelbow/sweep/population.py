@@ -241,8 +241,11 @@ def run_population(conditions, opts: PopulationOptions = PopulationOptions(), re
     if model not in DESIGNS:
         raise InputError(f"unknown population model {model!r}; valid: {', '.join(DESIGNS)}")
     design, m = DESIGNS[model], get_model(model)
-    if references is not None and model != "elbow":
-        raise InputError(f"comparing a {model!r} population with test corridors is not built yet")
+    for cond, ref in (references or {}).items():
+        missing = [ch for ch in ref.channel_names if ch not in design.corridor_channels]
+        if missing:
+            raise InputError(f"the reference of {cond} has channel {missing[0]!r}, which the {model} population does "
+                             f"not predict ({', '.join(design.corridor_channels)})")
     protocol = protocol or m.default_protocol
     dist = design.distribution(opts)
     n = opts.n_subjects
@@ -292,21 +295,25 @@ def run_population(conditions, opts: PopulationOptions = PopulationOptions(), re
             if model == "elbow":
                 entry["predicted"] = predicted["hand_y"]
             if references is not None:
-                entry["cora_vs_test"] = _score(references[cond], predicted["hand_y"].mean)
+                entry["cora_vs_test"] = _score(references[cond], predicted)
             results["conditions"][cond] = entry
     finally:
         bar.close()
     return results
 
 
-def _score(reference, mean) -> float:
-    """Exact CORA (float64) of the predicted mean against the test corridor (its bands)."""
+def _score(reference, predicted) -> float:
+    """Exact CORA (float64) of the predicted means (``{channel: Corridor}``) against the test: its
+    corridor bands where every channel has them (the elbow's test corridors), else its mean traces
+    (the body's digitised test traces), channels combined with the reference's weights."""
     import jax
 
     from ..reference import score
 
+    mode = "corridors" if all(ch.corridor is not None for ch in reference.channels) else "mean"
+    response = {ch.name: np.asarray(predicted[ch.name].mean, np.float64)[None] for ch in reference.channels}
     with jax.enable_x64(True):
-        return float(score(reference.with_mode("corridors"), np.asarray(mean, np.float64)[None]).total[0])
+        return float(score(reference.with_mode(mode), response).total[0])
 
 
 def plot_population(path, results: dict, corridors: dict | None, *, reference_label: str | None = None) -> None:
@@ -372,8 +379,9 @@ BODY_CHANNEL_DISPLAY = {"head_x": ("head CoG forward", 1e3, "mm"), "t1_x": ("T1 
                         "head_pitch": ("head forward flexion", 180 / np.pi, "deg")}
 
 
-def plot_body_population(path, results: dict, *, scenario: str = "") -> None:
-    """One row per condition, one column per channel: the predicted population mean ± 1 and ± 2 SD."""
+def plot_body_population(path, results: dict, *, scenario: str = "", references: dict | None = None) -> None:
+    """One row per condition, one column per channel: the predicted population mean ± 1 and ± 2 SD,
+    with the test trace of each channel the ``references`` hold (and the CORA against them)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -397,10 +405,14 @@ def plot_body_population(path, results: dict, *, scenario: str = "") -> None:
             ax.fill_between(tm, p.inner_lower * scale, p.inner_upper * scale, color="C0", alpha=0.3, lw=0,
                             label="predicted ± 1 SD")
             ax.plot(tm, p.mean * scale, color="C0", lw=1.8, label="predicted mean")
+            ref = None if references is None else references.get(cond)
+            if ref is not None and ch in ref.channel_names:
+                ax.plot(ref.time * 1e3, ref.channel(ch).mean * scale, color="k", lw=1.6, ls="--", label="test")
             name = {"head_x": "head_x_peak_mm", "t1_x": "t1_x_peak_mm", "head_pitch": "head_pitch_peak_deg"}[ch]
             sh = e["shares"][name]
+            extra = f"; CORA vs test {e['cora_vs_test']:.3f}" if ref is not None and c == 0 else ""
             ax.set_title(f"{cond}: {label}\npeak variance: anthropometry {sh['anthropometry']:.0%}, "
-                         f"control {sh['control']:.0%}", fontsize=9)
+                         f"control {sh['control']:.0%}{extra}", fontsize=9)
             ax.set_ylabel(f"{label} [{unit}]")
             ax.grid(alpha=0.3)
     for ax in axes[-1]:
@@ -408,7 +420,8 @@ def plot_body_population(path, results: dict, *, scenario: str = "") -> None:
     axes[0, 0].legend(fontsize=7, loc="upper left")
     n = results["distribution"]["n_subjects"]
     fig.suptitle(f"Whole-body population of {n} sampled occupants x control parameters"
-                 + (f", {scenario}" if scenario else "") + " (model predictions, no test data)")
+                 + (f", {scenario}" if scenario else "")
+                 + (" (model predictions, no test data)" if references is None else " against test traces"))
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
