@@ -32,7 +32,7 @@ Sweeps (jaxelbow.sweep) need these too (:data:`SWEEP_REQUIRED`)::
     validate_subject(subject) -> None  # InputError naming the first implausible value
     protocol_from_table(src, table, base_dir) -> Protocol   # a sweep file's [protocol] table
     subjects_table(path) -> {id: Subject}                   # (optional) a subjects file's subjects
-    sweep_scoring: bool                # (optional, default True) whether [reference] scoring is built
+    sweep_reference_kinds: tuple       # (optional, default ("corridors", "dataset")) the [reference] kinds its sweeps score against
     compiles_itself: bool              # (optional, default False) simulate_channels is jitted inside: sweeps
                                        # call it without their own jit
 """

@@ -41,7 +41,7 @@ BAD = {
     "unknown protocol key": ({"protocol": {"scenario": "braking", "dtt": 1}}, "unknown key 'dtt'"),
     "unknown scenario": ({"protocol": {"scenario": "drifting"}}, "drifting"),
     "elbow jerk scenario": ({"protocol": {"scenario": "elbow-jerk"}}, "elbow jerk test"),
-    "pretensioned belt": ({"protocol": dict(PROTOCOL, belt="pretensioned")}, "pre-tensioned belt"),
+    "pretensioned belt": ({"protocol": dict(PROTOCOL, belt="pretensioned")}, "'pretensioned' is not supported in sweeps"),
     "latency beyond the line": ({"parameters": {"latency_neck": {"kind": "list", "values": [0.3]}}}, "latency_neck=0.3"),
     "reference": ({"reference": {"corridors": "x.csv"}}, "not found"),
 }
@@ -55,10 +55,16 @@ def test_bad_body_sweep_input_is_one_clear_error(case):
     assert "\n" not in str(err.value)
 
 
-def test_scoring_a_body_sweep_is_refused_in_one_line(tmp_path):
+def test_a_body_sweep_takes_traces_not_elbow_corridors(tmp_path):
     (tmp_path / "c.csv").write_text("x\n")
-    with pytest.raises(InputError, match="scoring a 'body' sweep against a reference is not built yet"):
+    with pytest.raises(InputError, match="a 'body' sweep is scored against traces, not corridors"):
         parse_spec(_spec(reference={"corridors": "c.csv"}), source="bad.toml", base_dir=tmp_path)
+    for ref, outputs, msg in (({"traces": "c.csv", "grid_dt": 0.01}, None, "grid_dt applies to corridors/dataset"),
+                              ({"traces": "c.csv", "channels": "head_x"}, None, "must be a list"),
+                              ({"traces": "c.csv"}, {"metrics": ["cora", "iso18571"]}, "'iso18571' is not built")):
+        over = {"reference": ref} | ({"outputs": outputs} if outputs else {})
+        with pytest.raises(InputError, match=re.escape(msg)):
+            parse_spec(_spec(**over), source="bad.toml", base_dir=tmp_path)
 
 
 def test_body_protocol_and_subjects_from_a_file(tmp_path):
@@ -237,3 +243,33 @@ def test_elbow_population_refuses_body_options(tmp_path, capsys):
 
     assert main(["population", "--scenario", "braking", "--out", str(tmp_path / "p")]) == 2
     assert "--scenario applies to --model body only" in capsys.readouterr().err
+
+
+def test_a_body_sweep_scored_against_traces(body_table, tmp_path):
+    """``[reference] traces``: each row's exact CORA over the traces' channels, on the host. The test
+    trace here is row 1's own head x (the reference subject at the preset gain, from the kept
+    trajectories): that row rates 1 and the others less, and every rating is that of
+    ``jaxelbow.reference.score`` on the kept trajectory."""
+    import jax
+
+    from jaxelbow.reference import reference_from_traces, score
+
+    spec, _, df, out = body_table
+    kept = np.concatenate([np.load(p)["head_x_mm"] for p in sorted(out.parent.glob("t.parquet.trajectories/*.npz"))])
+    t = spec.protocol.times()
+    traces = tmp_path / "traces.csv"
+    traces.write_text("condition,channel,unit,time_s,value\n" + "".join(
+        f"relaxed_unaware,head_x,mm,{ti:.6f},{v:.6f}\n" for ti, v in zip(t[::5], kept[1][::5])))
+    scored = parse_spec(_spec(reference={"traces": str(traces)}), source="body_test.toml")
+    res = run_sweep(scored, tmp_path / "s.parquet", progress=False)
+    sdf = pd.read_parquet(tmp_path / "s.parquet")
+    assert res.status_counts == {"ok": 6, "nonfinite": 0}
+    assert np.allclose(sdf["head_x_peak_mm"], df["head_x_peak_mm"], atol=2e-3)  # the same runs
+    cora = sdf["cora_total"].to_numpy()
+    assert cora[1] == pytest.approx(1.0, abs=1e-3) and (np.delete(cora, 1) < cora[1] - 1e-3).all()
+    from jaxelbow.body.data import read_body_traces
+
+    ref = reference_from_traces("relaxed_unaware", read_body_traces(traces)["relaxed_unaware"], spec.protocol)
+    with jax.enable_x64(True):
+        expect = np.asarray(score(ref, {"head_x": kept.astype(np.float64) * 1e-3}).total)
+    assert np.allclose(cora, expect, atol=2e-3), (cora, expect)

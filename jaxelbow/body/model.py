@@ -136,7 +136,8 @@ class BodyModel:
                         ("head_y", "head_y", "absmax", 1e3, "mm"), ("head_pitch", "head_pitch", "max", 180 / math.pi, "deg"),
                         ("torso_pitch", "torso_pitch", "max", 180 / math.pi, "deg"),
                         ("belt_force", "belt_force", "max", 1.0, "n"))
-    sweep_scoring: bool = False  #: sweeps summarise the channels; scoring against a reference is not built yet
+    #: sweeps are scored against body test traces ([reference] traces = "file.csv"; multi-channel, on the host)
+    sweep_reference_kinds: tuple = ("traces",)
     #: simulate_channels runs a rollout jitted per protocol and batch shape (jaxelbow.body.rollout):
     #: callers need not wrap it in jit (sweeps call it as it is, sharing the compilation)
     compiles_itself: bool = True

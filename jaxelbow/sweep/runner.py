@@ -77,6 +77,7 @@ class KernelConfig:
     cora_options: object = None  # CoraOptions with T_MIN/T_MAX cleared (they only pick the interval)
     iso: bool = False
     model: str = "elbow"  # the jaxelbow.model whose first channel is simulated and scored
+    score_channels: tuple = ()  # channels returned for scoring on the host (a multi-channel traces reference)
 
 
 _KERNELS: dict = {}
@@ -108,8 +109,9 @@ def _kernels(cfg: KernelConfig, mesh=None):
         g, c = params[0].shape
         chans = model.simulate_channels(params, subject, protocol, execution=Execution(chunk_size=g * c))
         values, index, finite = summary_columns(model.summaries, chans)
-        # (G, C, T) [SI]: the model's first channel (the elbow: hand_y), scored and kept
-        return chans[model.channels[0]], finite, values, index
+        # (G, C, T) [SI]: the model's first channel (the elbow: hand_y), scored and kept; and the
+        # channels a traces reference scores on the host
+        return chans[model.channels[0]], finite, values, index, {k: chans[k] for k in cfg.score_channels}
 
     def score_stage(y, finite, x, bands):
         from ..metrics import cora_kernel
@@ -163,10 +165,10 @@ def _compute_chunk(cfg, params, subject, x, bands, sharding):
             x, bands = jax.device_put(x, g_sh), jax.device_put(bands, b_sh)
     timings = {}
     t0 = time.perf_counter()
-    y, finite, values, index = jax.block_until_ready(sim_fn(params, subject))
+    y, finite, values, index, extra = jax.block_until_ready(sim_fn(params, subject))
     timings["simulate"] = time.perf_counter() - t0
     out = {"finite": np.asarray(finite), "values": {k: np.asarray(v) for k, v in values.items()},
-           "peak_index": {k: np.asarray(v) for k, v in index.items()}}
+           "peak_index": {k: np.asarray(v) for k, v in index.items()}, "extra": {k: np.asarray(v) for k, v in extra.items()}}
     if score_fn is not None:
         t0 = time.perf_counter()
         ratings = jax.block_until_ready(score_fn(y, finite, x, bands))
@@ -175,6 +177,23 @@ def _compute_chunk(cfg, params, subject, x, bands, sharding):
     out["y"] = y  # [m], device array; host copy only if needed (trajectories, ISO)
     out["timings"] = timings
     return out
+
+
+def _score_host(res: dict, conds, ref) -> None:
+    """Exact CORA (float64, on the host) of each group's rows against its condition's multi-channel
+    reference (body test traces), into ``res["cora"]`` as the fused scorer would leave it: (G, rows)."""
+    import jax
+
+    from ..reference import score
+
+    per = []
+    with jax.enable_x64(True):
+        for g, cond in enumerate(conds):
+            r = ref[cond]
+            fin = res["finite"][g]
+            resp = {ch: np.where(fin[:, None], np.asarray(res["extra"][ch][g], np.float64), 0.0) for ch in r.channel_names}
+            per.append(score(r, resp, "exact"))
+    res["cora"] = {f: np.stack([np.asarray(getattr(p, f), np.float32) for p in per]) for f in CORA_COLUMNS}
 
 
 def _iso_columns(y: np.ndarray, finite: np.ndarray, ref, rows: int) -> dict:
@@ -348,10 +367,44 @@ def _reference(spec: SweepSpec):
     opts = CoraOptions(**dict(spec.outputs.cora_options))
     lo = -np.inf if opts.T_MIN is None else opts.T_MIN
     hi = np.inf if opts.T_MAX is None else opts.T_MAX
+    if spec.reference.kind == "traces":
+        return _trace_references(spec, opts, (lo, hi)), dataclasses.replace(opts, T_MIN=None, T_MAX=None)
     refs = load_references(spec.reference.path, spec.protocol, conditions=spec.conditions,
                            mode="corridors" if spec.reference.use_corridor_bands else "mean",
                            interval=(lo, hi), common=True, cora_options=opts, grid_dt=spec.reference.grid_dt)
     return refs, dataclasses.replace(opts, T_MIN=None, T_MAX=None)
+
+
+def _trace_references(spec: SweepSpec, opts, interval) -> dict:
+    """``{condition: Reference}`` of body test traces (``[reference] traces``), each condition's
+    channels (the file's, or ``channels``) on its own interval: they are scored on the host."""
+    from ..body.data import read_body_traces
+    from ..model import get_model
+    from ..reference import reference_from_traces
+
+    model = get_model(spec.model)
+    path = spec.reference.path
+    traces = read_body_traces(path)
+    weights = dict(spec.reference.weights) or None
+    refs = {}
+    for c in spec.conditions:
+        if c not in traces:
+            raise InputError(f"[reference] traces {path}: no traces for condition {c!r} (has {', '.join(traces)})")
+        want = spec.reference.channels or tuple(ch for ch in traces[c] if ch in model.channels)
+        for ch in want:
+            if ch not in model.channels:
+                raise InputError(f"[reference] channels: {ch!r} is not a {spec.model} channel "
+                                 f"({', '.join(model.channels)})")
+            if ch not in traces[c]:
+                raise InputError(f"[reference] traces {path}: {c} has no {ch} trace (has {', '.join(traces[c])})")
+        if not want:
+            raise InputError(f"[reference] traces {path}: {c} has no trace of a {spec.model} channel")
+        for ch in weights or {}:
+            if ch not in want:
+                raise InputError(f"[reference] weights: {ch!r} is not one of the scored channels ({', '.join(want)})")
+        refs[c] = reference_from_traces(c, {ch: traces[c][ch] for ch in want}, spec.protocol, weights=weights,
+                                        cora_options=opts, interval=interval, source=path)
+    return refs
 
 
 def _write_manifest(parts: Path, spec: SweepSpec, n_design: int, n_chunks: int) -> None:
@@ -437,8 +490,10 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
     done = {i for i in range(len(chunks)) if _chunk_path(parts, i).exists()}
     todo = [c for c in chunks if c.index not in done]
 
-    interval = None if ref is None else (ref[spec.conditions[0]].i0, ref[spec.conditions[0]].i1)
-    cfg = KernelConfig(spec.protocol, spec.chunk_size, interval, core_opts, iso, spec.model)
+    traces = ref is not None and spec.reference.kind == "traces"
+    interval = None if ref is None or traces else (ref[spec.conditions[0]].i0, ref[spec.conditions[0]].i1)
+    score_channels = tuple(sorted({ch for r in ref.values() for ch in r.channel_names})) if traces else ()
+    cfg = KernelConfig(spec.protocol, spec.chunk_size, interval, core_opts, iso, spec.model, score_channels)
     inputs = _Inputs(spec, design, n_design)
     timings = {"simulate": 0.0, "score": 0.0, "iso": 0.0, "write": 0.0}
     workers: dict = {}
@@ -449,7 +504,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
                     enabled=progress, desc=spec.name, unit_scale=True, smoothing=0.05, dynamic_ncols=True)
 
     def ref_arrays(conds):
-        if ref is None:
+        if ref is None or traces:
             return None, None
         x = (np.stack([ref[c].channels[0].mean for c in conds]) * 1e3).astype(np.float32)  # mm: see score_stage
         b = (np.stack([ref[c].bands() for c in conds], axis=1) * 1e3).astype(np.float32)
@@ -472,7 +527,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
 
     try:
         if client is not None:
-            _run_dask(client, todo, inputs, cfg, ref, ref_arrays, keep, iso, write, timings, workers, max_in_flight)
+            _run_dask(client, todo, inputs, cfg, ref, ref_arrays, keep, iso, write, timings, workers, max_in_flight,
+                      traces)
         else:
             group = 1 if dev_list is None else len(dev_list)
             sharding = None
@@ -496,6 +552,10 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
                 res = compute_chunk(cfg, p, s, x, b, sharding=sharding)
                 for k, v in res.pop("timings").items():
                     timings[k] += v
+                if traces:
+                    t0 = time.perf_counter()
+                    _score_host(res, [ch.condition for ch in batch] + [batch[-1].condition] * (group - len(batch)), ref)
+                    timings["score"] += time.perf_counter() - t0
                 y_host = np.asarray(res["y"]) if (keep or iso) else None
                 for g, ch in enumerate(batch):
                     iso_cols = None
@@ -517,7 +577,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
     return SweepResult(out, n_sets, len(chunks), len(done), status, timings, time.perf_counter() - wall0, workers)
 
 
-def _run_dask(client, todo, inputs, cfg, ref, ref_arrays, keep, iso, write, timings, workers, max_in_flight):
+def _run_dask(client, todo, inputs, cfg, ref, ref_arrays, keep, iso, write, timings, workers, max_in_flight,
+              traces=False):
     from distributed import as_completed
 
     n_workers = max(1, len(client.scheduler_info().get("workers", {})))
@@ -543,6 +604,8 @@ def _run_dask(client, todo, inputs, cfg, ref, ref_arrays, keep, iso, write, timi
             timings[k] += v
         pid, count = res.pop("worker")
         workers[pid] = count
+        if traces:
+            _score_host(res, [ch.condition], ref)
         write(ch, meta, res, 0, res["y"], res.get("iso"))
         nxt = next(pending, None)
         if nxt is not None:

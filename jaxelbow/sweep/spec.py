@@ -64,7 +64,7 @@ _TOP_KEYS = {"model", "sweep", "conditions", "subjects", "subjects_file", "fixed
 _SWEEP_KEYS = {"name", "description", "design", "sampler", "n", "seed", "chunk_size", "conditions", "subjects",
                "subjects_file"}
 _AXIS_KEYS = {"kind", "mode", "low", "high", "num", "spacing", "values"}
-_REF_KEYS = {"corridors", "dataset", "use_corridor_bands", "grid_dt"}
+_REF_KEYS = {"corridors", "dataset", "traces", "use_corridor_bands", "grid_dt", "channels", "weights"}
 _OUT_KEYS = {"metrics", "keep_trajectories", "cora_options"}
 
 
@@ -98,10 +98,12 @@ class SubjectEntry:
 
 @dataclass(frozen=True)
 class ReferenceSpec:
-    kind: str  # "corridors" | "dataset"
+    kind: str  # "corridors" | "dataset" (the elbow) | "traces" (the body's test traces)
     path: str  # absolute
     use_corridor_bands: bool = True
     grid_dt: float = 0.001
+    channels: tuple = ()  # traces: the channels scored (default: every channel of the file the model has)
+    weights: tuple = ()  # traces: ((channel, weight), ...) (default equal)
 
 
 @dataclass(frozen=True)
@@ -152,6 +154,10 @@ class SweepSpec:
         d["protocol"] = asdict(self.protocol)
         # one flat record per subject (the elbow's tables keep the fingerprints they had before subjects were generic)
         d["subjects"] = [{"label": e.label, **dict(e.values)} for e in self.subjects]
+        if d["reference"] is not None:  # tables scored before traces existed keep their fingerprints
+            for k in ("channels", "weights"):
+                if not d["reference"][k]:
+                    d["reference"].pop(k)
         blob = json.dumps(d, sort_keys=True, default=repr).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -325,15 +331,32 @@ def _parse_reference(src: str, t, base_dir: Path) -> ReferenceSpec | None:
     if not isinstance(t, dict):
         raise InputError(f"{where} must be a table")
     _unknown(where, t, _REF_KEYS)
-    kinds = [k for k in ("corridors", "dataset") if k in t]
+    kinds = [k for k in ("corridors", "dataset", "traces") if k in t]
     if len(kinds) != 1:
-        raise InputError(f"{where}: give exactly one of 'corridors' (a corridors CSV) or 'dataset' "
-                         "(a responses CSV or a dataset directory)")
+        raise InputError(f"{where}: give exactly one of 'corridors' (a corridors CSV), 'dataset' "
+                         "(a responses CSV or a dataset directory) or 'traces' (body test traces)")
     kind = kinds[0]
+    if not isinstance(t[kind], str):
+        raise InputError(f"{where}: {kind}={t[kind]!r} must be a path")
     p = Path(t[kind])
     p = p if p.is_absolute() else (base_dir / p)
     if not p.exists():
         raise InputError(f"{where}: {kind}={t[kind]!r} not found (looked at {p})")
+    if kind == "traces":
+        for k in ("use_corridor_bands", "grid_dt"):
+            if k in t:
+                raise InputError(f"{where}: {k} applies to corridors/dataset, not to traces")
+        chans = t.get("channels", [])
+        if not isinstance(chans, list) or not all(isinstance(c, str) for c in chans):
+            raise InputError(f"{where}: channels={chans!r} must be a list of channel names")
+        w = t.get("weights", {})
+        if not isinstance(w, dict):
+            raise InputError(f"{where}: weights={w!r} must be a table channel = weight")
+        weights = tuple(sorted((str(k), _number(f"{where} weights.{k}", v)) for k, v in w.items()))
+        return ReferenceSpec(kind, str(p.resolve()), channels=tuple(chans), weights=weights)
+    for k in ("channels", "weights"):
+        if k in t:
+            raise InputError(f"{where}: {k} applies to traces (body test traces), not to {kind}")
     bands = t.get("use_corridor_bands", True)
     if not isinstance(bands, bool):
         raise InputError(f"{where}: use_corridor_bands={bands!r} must be true or false")
@@ -343,7 +366,7 @@ def _parse_reference(src: str, t, base_dir: Path) -> ReferenceSpec | None:
     return ReferenceSpec(kind, str(p.resolve()), bands, grid_dt)
 
 
-def _parse_outputs(src: str, t, has_reference: bool) -> OutputSpec:
+def _parse_outputs(src: str, t, has_reference: bool, traces: bool = False) -> OutputSpec:
     if t is None:
         t = {}
     where = f"{src}: [outputs]"
@@ -360,6 +383,8 @@ def _parse_outputs(src: str, t, has_reference: bool) -> OutputSpec:
             raise InputError(f"{where}: unknown metric {m!r}; valid: {', '.join(METRICS)}")
     if metrics and not has_reference:
         raise InputError(f"{where}: metrics={metrics!r} need a [reference] to score against")
+    if traces and "iso18571" in metrics:
+        raise InputError(f"{where}: metrics 'iso18571' is not built for a sweep scored against traces (CORA is)")
     keep = t.get("keep_trajectories", False)
     if keep is False:
         keep = None
@@ -443,9 +468,10 @@ def parse_spec(data: dict, *, source: str = "<memory>", base_dir: str | Path = "
         n = 0
 
     reference = _parse_reference(src, data.get("reference"), base_dir)
-    if reference is not None and not getattr(model, "sweep_scoring", True):
-        raise InputError(f"{src}: [reference]: scoring a {model_name!r} sweep against a reference is not built yet; "
-                         "drop [reference] (the table still carries every channel's peak, peak time and final value)")
+    kinds = getattr(model, "sweep_reference_kinds", ("corridors", "dataset"))
+    if reference is not None and reference.kind not in kinds:
+        raise InputError(f"{src}: [reference]: a {model_name!r} sweep is scored against {' or '.join(kinds)}, "
+                         f"not {reference.kind}")
     spec = SweepSpec(
         name=str(sw.get("name", Path(source).stem)),
         description=str(sw.get("description", "")),
@@ -460,7 +486,8 @@ def parse_spec(data: dict, *, source: str = "<memory>", base_dir: str | Path = "
         seed=seed,
         chunk_size=chunk,
         reference=reference,
-        outputs=_parse_outputs(src, data.get("outputs"), reference is not None),
+        outputs=_parse_outputs(src, data.get("outputs"), reference is not None,
+                               traces=reference is not None and reference.kind == "traces"),
         source=source,
         model=model_name,
     )
