@@ -64,11 +64,25 @@ def _fmtw(value, width: int) -> str:
         raise InputError(f"LS-DYNA field: {value!r} is not a finite number")
     if isinstance(value, int):
         return _fit(str(value), width, value)
-    for digits in range(min(width - 2, 16), 0, -1):  # the most significant digits that fit, one blank kept
-        text = f"{value:.{digits}g}"
-        if len(text) <= width - 1:
-            return text.rjust(width)
-    raise InputError(f"LS-DYNA field: {value!r} does not fit in {width} characters")
+    best = None
+    for digits in range(min(width - 2, 16), -1, -1):  # the most precise text that fits, one blank kept
+        for text in (f"{value:.{max(digits, 1)}g}", _short_e(value, digits)):
+            if len(text) <= width - 1:
+                err = abs(float(text) - value)
+                if best is None or err < best[0]:
+                    best = (err, text)
+        if best is not None and best[0] == 0:
+            break
+    if best is None:
+        raise InputError(f"LS-DYNA field: {value!r} does not fit in {width} characters")
+    return best[1].rjust(width)
+
+
+def _short_e(value: float, digits: int) -> str:
+    """Scientific notation with the exponent's leading zeros dropped (2.6786E-4), as Fortran reads it."""
+    mant, _, exp = f"{value:.{digits}E}".partition("E")
+    sign = "-" if exp.startswith("-") else ""
+    return f"{mant}E{sign}{int(exp.lstrip('+-') or 0)}"
 
 
 def define_curve(lcid: int, points, *, title: str | None = None, sfa: float = 1.0, sfo: float = 1.0) -> list[str]:

@@ -28,7 +28,8 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
     old = tmp_path / "old.json"
     old.write_text('{"schema_version": 3}')
     for argv, word in ((["--model", "arm", "--format", "mjcf"], "'arm'"),
-                       (["--model", "body", "--format", "lsdyna"], "--format lsdyna is not built"),
+                       (["--model", "body", "--format", "lsdyna", "--condition", "sleepy"], "'sleepy'"),
+                       (["--model", "body", "--format", "lsdyna", "--fit", str(old)], "--fit applies to --model elbow"),
                        (["--model", "body", "--format", "step"], "'step'"),
                        (["--model", "body", "--format", "mjcf", "--condition", "open_eye_tensed"], "--condition applies"),
                        (["--model", "elbow", "--format", "lsdyna", "--condition", "sleepy"], "sleepy"),
@@ -127,3 +128,46 @@ def test_elbow_mjcf_plant_drops_like_the_elbow_model_in_c_mujoco(tmp_path, capsy
     assert y.min() < -0.2  # it falls: the comparison is not trivial
     np.testing.assert_allclose(np.asarray(z), y, atol=1e-5)
     assert AVERAGE_SUBJECT.height_m != subject.height_m  # the fit's subject, not the default, was exported
+
+
+def test_body_lsdyna_fragment_holds_every_joint_and_the_passive_curves(tmp_path, capsys):
+    import jax
+
+    from jaxelbow.body.controller import GROUPS, body_preset
+    from jaxelbow.body.export import GROUP_CODES
+    from jaxelbow.body.passive import DOF_NAMES, JOINTS, load_passive, passive_moment
+    from jaxelbow.lsdyna import parse_keywords
+
+    out = tmp_path / "body.k"
+    assert main(["export", "--model", "body", "--format", "lsdyna", "--condition", "braced_unaware",
+                 "--out", str(out)]) == 0
+    blocks = parse_keywords(out.read_text())
+    curves = {int(cards[1][0]): (cards[0][0], [[float(x) for x in c] for c in cards[2:]])
+              for kw, cards in blocks if kw == "*DEFINE_CURVE_TITLE"}
+    joints = [cards for kw, cards in blocks if kw == "*CONSTRAINED_JOINT_STIFFNESS_GENERALIZED"]
+    assert len(curves) == 2 * len(DOF_NAMES) == 60 and len(joints) == len(JOINTS) == 14
+    p = body_preset("braced_unaware")
+    values = {c[0].split()[1]: float(c[1]) for c in blocks[1][1]}
+    for g in GROUPS:  # group gains and latencies, through the conversion table
+        assert values[f"jkp{GROUP_CODES[g]}"] == pytest.approx(float(getattr(p, f"kp_{g}")), rel=1e-6)
+        assert values[f"jki{GROUP_CODES[g]}"] == pytest.approx(float(getattr(p, f"ki_{g}")) * 1e-3, rel=5e-5)  # 10 columns
+        assert values[f"jdl{GROUP_CODES[g]}"] == pytest.approx(float(getattr(p, f"latency_{g}")) * 1e3, rel=1e-6)
+    pas = load_passive(order=DOF_NAMES)
+    knee = DOF_NAMES.index("knee_r_flex")
+    title, pts = curves[9100 + 2 * knee]
+    assert "knee_r_flex passive moment" in title
+    q = np.array([a for a, _ in pts])
+    assert np.all(np.diff(q) > 0) and q[0] < float(pas.rom_lo[knee]) < float(pas.rom_hi[knee]) < q[-1]
+    with jax.enable_x64(True):
+        Q = np.tile(q[:, None], (1, 30))
+        expect = -np.asarray(passive_moment(Q, np.zeros_like(Q), pas))[:, knee] * float(p.stiffness_scale)
+    assert np.allclose([o for _, o in pts], expect, rtol=1e-9, atol=1e-9)
+    _, damp = curves[9100 + 2 * knee + 1]
+    for rate, o in damp:  # braced: damping x 3, rad/ms -> N*m*s/rad x 1000
+        c = float(pas.c_ext[knee] if rate < 0 else pas.c_flex[knee]) * float(p.damping_scale) * 1000
+        assert o == pytest.approx(c * rate)
+    # the knee (joint 11) has its curves on phi only; a shoulder (joint 5) on all three axes
+    knee_card = joints[10]
+    assert knee_card[0][1:5] == ["&jp11a", "&jp11b", "&jc11a", "&jc11b"]
+    assert knee_card[1] == [str(9100 + 2 * knee), "0", "0", str(9101 + 2 * knee), "0", "0"]
+    assert all(v != "0" for v in joints[4][1])

@@ -64,12 +64,13 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(args.out, "--out")
     if args.model == "elbow":
         return _elbow(args)
-    for opt in ("fit", "condition"):
-        if getattr(args, opt) is not None:
-            raise InputError(f"--{opt} applies to --model elbow")
+    if args.fit is not None:
+        raise InputError("--fit applies to --model elbow (a body fit's values: set them with --condition's preset "
+                         "or in the library)")
     if args.format == "lsdyna":
-        raise InputError("--model body --format lsdyna is not built (the body's 14 joints would each need a part "
-                         "and a coordinate system of your FE model); use --format mjcf")
+        return _body_lsdyna(args)
+    if args.condition is not None:
+        raise InputError("--condition applies to --model elbow, or to --model body --format lsdyna")
     subject = body_subject_from_args(args)
     from ..body.builder import build_spec
 
@@ -122,4 +123,21 @@ def _elbow(args) -> int:
     with atomic_write(args.out, encoding="utf-8") as fh:
         fh.write(text)
     print(f"wrote {args.out} ({args.format}, elbow, {label})")
+    return 0
+
+
+def _body_lsdyna(args) -> int:
+    from .._io import atomic_write
+    from ..body.controller import body_preset
+    from ..body.export import lsdyna_fragment
+
+    if args.occupant != "driver" or (args.height_m, args.body_mass_kg, args.sex) != (1.75, 75.0, "male"):
+        raise InputError("--occupant, --height-m, --body-mass-kg and --sex do not apply to the LS-DYNA fragment (it "
+                         "holds the joints' passive elements and the controller's constants, not the segments)")
+    condition = args.condition or "relaxed_unaware"
+    params = body_preset(condition)  # an unknown name: one line
+    text = lsdyna_fragment(params, label=f"preset {condition}")
+    with atomic_write(args.out, encoding="utf-8") as fh:
+        fh.write(text)
+    print(f"wrote {args.out} (lsdyna, body, preset {condition})")
     return 0
