@@ -152,7 +152,7 @@ def read_csv_table(path, required, *, empty: str, hint: str = ""):
 
     from .errors import InputError
 
-    with open(path, newline="", encoding="utf-8") as fh:
+    with open(path, newline="", encoding="utf-8-sig") as fh:  # a BOM (Excel) is not part of the first column
         lines = [(n, t) for n, t in enumerate(fh, start=1) if t.strip() and not t.lstrip().startswith("#")]
     if not lines:
         raise InputError(f"{path}: {empty}")

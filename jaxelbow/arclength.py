@@ -58,11 +58,13 @@ def _arcgen():
 
 
 def arcgen_corridors(responses, *, grid_dt: float = 0.001, average_trials: bool = True, n_points: int = 250,
-                     resolution: int = 250, warp_points: int = 2, conditions=None) -> dict[str, ArcCorridor]:
+                     resolution: int = 250, warp_points: int = 2, conditions=None, t_start: float | None = None,
+                     t_end: float | None = None) -> dict[str, ArcCorridor]:
     """``{condition: ArcCorridor}`` of a :class:`~jaxelbow.dataset.ResponseSet` (module docstring).
 
     ``n_points``: ARCGen's ``nResamplePoints``; ``resolution``: its ``CorridorRes`` (the marching
-    squares grid); ``warp_points``: its ``nWarpCtrlPts`` (0: no registration)."""
+    squares grid); ``warp_points``: its ``nWarpCtrlPts`` (0: no registration); ``t_start``/``t_end``:
+    the signals' time window, as for :func:`jaxelbow.dataset.condition_corridors`."""
     from .dataset import condition_corridors, resample_trials
 
     arcgen = _arcgen()
@@ -72,7 +74,8 @@ def arcgen_corridors(responses, *, grid_dt: float = 0.001, average_trials: bool 
     conds = responses.conditions() if conditions is None else list(conditions)
     out = {}
     for cond in conds:
-        grid = condition_corridors(responses.subset(conditions=[cond]), grid_dt=grid_dt)[cond][0].time
+        grid = condition_corridors(responses.subset(conditions=[cond]), grid_dt=grid_dt, t_start=t_start,
+                                   t_end=t_end)[cond][0].time
         per_trial = resample_trials(responses, cond, np.asarray(grid))
         if average_trials:
             subjects = sorted({s for s, _ in per_trial})

@@ -143,9 +143,9 @@ def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
     fit = read_fit_json(fit_path)
     try:
         protocol = Protocol(**fit["protocol"])
-        subject = Subject(**fit["subject"])
-    except TypeError as exc:
-        raise InputError(f"--fit {fit_path}: protocol or subject block does not match this version ({exc})") from None
+        subject = Subject(**{k: float(v) for k, v in fit["subject"].items()})
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise InputError(f"--fit {fit_path}: protocol or subject block is malformed ({exc})") from None
     validate_subject(subject)
     sweep_html = _sweep_section(sweep) if sweep is not None else ""  # a bad sweep file fails before any work
     source, responses, data_note = _responses(fit, fit_path, data)
@@ -157,13 +157,13 @@ def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
     label = "SYNTHETIC virtual volunteers" if synthetic else None
     scores: dict = {}
     sections = []
-    t = np.arange(protocol.n_outputs) * protocol.output_dt
+    t = np.asarray(ELBOW.output_times(protocol), float)
     with jax.enable_x64(True):
         for c in conds:
             try:
                 params = ELBOW.Params(**{k: float(v) for k, v in fit["parameters"][c].items()})
-            except TypeError as exc:
-                raise InputError(f"--fit {fit_path}: parameters of {c} do not match this version ({exc})") from None
+            except (TypeError, ValueError, AttributeError) as exc:
+                raise InputError(f"--fit {fit_path}: parameters of {c} are malformed ({exc})") from None
             y = np.asarray(ELBOW.simulate_channels(params, subject, protocol)["hand_y"], dtype=float)
             if not np.all(np.isfinite(y)):
                 raise InputError(f"--fit {fit_path}: the simulation of {c} went non-finite")

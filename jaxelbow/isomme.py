@@ -37,7 +37,7 @@ import numpy as np
 from .errors import InputError
 
 __all__ = [
-    "UNITS", "KEY_WIDTH", "Channel", "Test", "read_test", "find_tests", "is_isomme", "read_mapping",
+    "UNITS", "KEY_WIDTH", "WRITER_LAB", "Channel", "Test", "read_test", "find_tests", "is_isomme", "read_mapping", "check_replaceable",
     "responses_from_isomme", "write_test", "channel_code",
 ]
 
@@ -63,9 +63,6 @@ def _unit_key(unit: str) -> str:
     """The lookup key of a unit string: lower case, blanks removed ("m / s2" -> "m/s2")."""
     return "".join(unit.split()).lower()
 
-_FILTER_CLASS = {"A": 1000, "B": 600, "C": 180, "D": 60}  # the code's last character; 0 = raw, P = prefiltered
-
-
 def _header_line(key: str, value) -> str:
     return f"{key:<{KEY_WIDTH}}:{value}"
 
@@ -75,6 +72,8 @@ def _parse_header(path: Path, lines: Sequence[str]) -> tuple[dict, int]:
     header: dict = {}
     i = 0
     for i, line in enumerate(lines):
+        if not line.strip():
+            continue  # blank lines inside a header (pyisomme skips them too)
         if ":" not in line:
             return header, i
         key, _, value = line.partition(":")
@@ -93,10 +92,13 @@ def _read_lines(path: Path) -> list[str]:
         raise InputError(f"{path}: file not found") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        text = raw.decode("latin-1")  # older ISO-MME writers use ISO 8859-1
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        text = raw.decode("utf-16")
+    else:
+        try:
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError:
+            text = raw.decode("latin-1")  # older ISO-MME writers use ISO 8859-1
     return text.splitlines()
 
 
@@ -215,8 +217,10 @@ def read_test(path) -> Test:
     mme = _mme_file(Path(path))
     name = mme.stem
     header, _ = _parse_header(mme, _read_lines(mme))
-    folder = mme.parent / "Channel"
-    chn = next((p for p in (folder / f"{name}.chn", folder / f"{name}.CHN") if p.is_file()), None)
+    folder = next((d for d in sorted(mme.parent.iterdir()) if d.is_dir() and d.name.lower() == "channel"),
+                  mme.parent / "Channel")
+    chn = next((p for p in sorted(folder.glob("*")) if p.is_file() and p.name.lower() == f"{name.lower()}.chn"),
+               None) if folder.is_dir() else None
     if chn is None:
         raise InputError(f"{mme}: channel list {folder / (name + '.chn')} not found")
     chn_header, _ = _parse_header(chn, _read_lines(chn))
@@ -326,8 +330,13 @@ def responses_from_isomme(folder, *, mapping=None, channel: str | None = None, t
     table = read_mapping(map_path)
     traces = {}
     names = set()
+    seen: dict = {}
     for tdir in tests:
         test = read_test(tdir)
+        if test.name in seen:
+            raise InputError(f"{tdir}: test {test.name!r} again (also in {seen[test.name]}); the mapping names tests "
+                             "by their .mme file, so each must be unique")
+        seen[test.name] = tdir
         names.add(test.name)
         if test.name not in table:
             raise InputError(f"{map_path}: test {test.name!r} ({tdir}) is not in the mapping")
@@ -363,10 +372,41 @@ def channel_code(main: str, dimension: str, direction: str, *, test_object: str 
     return "".join(v for v, _ in parts).upper()
 
 
+WRITER_LAB = "jaxelbow (simulation)"  # the .mme's "Laboratory name": a test this writer may replace
+
+
+def check_replaceable(path, option: str = "--isomme") -> None:
+    """Refuse (one line) to replace ``path`` unless it is absent, an empty folder, or a test this
+    writer made (its ``.mme`` says ``Laboratory name :jaxelbow (simulation)`` and the folder holds
+    only ``NAME.mme`` and ``Channel/`` with the channel list and channel files)."""
+    p = Path(path)
+    if not os.path.lexists(p):
+        return
+    if not p.is_dir() or p.is_symlink():
+        raise InputError(f"{option} {path}: exists and is not a folder")
+    if Path.cwd().resolve().is_relative_to(p.resolve()):
+        raise InputError(f"{option} {path}: is the current folder or holds it; give a new folder")
+    entries = {e.name for e in p.iterdir()}
+    if not entries:
+        return
+    name = p.name
+    ok = entries == {f"{name}.mme", "Channel"} and (p / "Channel").is_dir()
+    if ok:
+        header, _ = _parse_header(p / f"{name}.mme", _read_lines(p / f"{name}.mme"))
+        ok = header.get("Laboratory name") == WRITER_LAB and all(
+            f.is_file() and f.stem == name for f in (p / "Channel").iterdir())
+    if not ok:
+        raise InputError(f"{option} {path}: exists and is not an ISO-MME test written by jaxelbow (refusing to "
+                         "replace it); give a new folder")
+
+
 @contextlib.contextmanager
 def _atomic_dir(path: Path):
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a test folder gets the user's usual permissions
     try:
         yield tmp
         if path.exists():
@@ -386,8 +426,9 @@ def write_test(folder, name: str, channels: Iterable[Mapping], *, header: Mappin
     if not channels:
         raise InputError(f"ISO-MME test {name}: no channels to write")
     target = Path(folder) / name
+    check_replaceable(target, "ISO-MME test folder")
     with _atomic_dir(target) as tmp:
-        head = {"Data format edition number": "1.6", "Laboratory name": "jaxelbow (simulation)",
+        head = {"Data format edition number": "1.6", "Laboratory name": WRITER_LAB,
                 "Laboratory test ref. number": name, "Title": name, "Number of test objects": "1"}
         head.update(header or {})
         (tmp / f"{name}.mme").write_text("\n".join(_header_line(k, v) for k, v in head.items()) + "\n",
@@ -413,7 +454,7 @@ def write_test(folder, name: str, channels: Iterable[Mapping], *, header: Mappin
                 _header_line("Reference channel", "implicit"),
                 _header_line("Number of samples", values.size),
             ]
-            lines += [f"{v:.9g}" for v in values]
+            lines += [f"{v + 0.0:.9g}" for v in values]  # + 0.0: no "-0"
             (cdir / f"{name}.{k:03d}").write_text("\n".join(lines) + "\n", encoding="utf-8")
         (cdir / f"{name}.chn").write_text("\n".join(chn) + "\n", encoding="utf-8")
     return target
@@ -425,7 +466,7 @@ def elbow_channels(traj) -> list[dict]:
     forearm (flexion positive, deg) and the active elbow torque (N*m). Main locations HAND (not in
     RED B 1.6.2's list, which has no hand) and ELBJ, right side, test object and position undefined."""
     t = np.asarray(traj.time, dtype=float)
-    dt = float(t[1] - t[0])
+    dt = round(float(t[1] - t[0]), 12)
     return [
         dict(code=channel_code("HAND", "DS", "Z", fine1="RI"), name="hand grip point displacement z (down)", unit="mm",
              t_first=float(t[0]), dt=dt, values=-np.asarray(traj.hand_y, dtype=float) * 1e3),
@@ -446,7 +487,7 @@ def body_channels(out, occupant: str) -> list[dict]:
     thorax rotation about x/y/z (deg, right-handed about the J211 axes), total belt tension (N).
     Test object 1, position 1 (driver, front left) or 3 (passenger, front right)."""
     t = np.asarray(out.time, dtype=float)
-    dt = float(t[1] - t[0])
+    dt = round(float(t[1] - t[0]), 12)
     pos = {"driver": "1", "passenger": "3"}.get(occupant)
     if pos is None:
         raise InputError(f"occupant {occupant!r}; valid: driver, passenger")

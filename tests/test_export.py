@@ -14,6 +14,9 @@ def test_body_mjcf_loads_in_mujoco_and_is_the_built_plant(tmp_path, capsys):
     assert main(["export", "--model", "body", "--format", "mjcf", "--out", str(out)]) == 0
     text = out.read_text()
     assert "does NOT contain" in text and "passive joint elements" in text  # what the plant leaves out
+    import xml.etree.ElementTree as ET
+
+    ET.fromstring(text)  # well-formed XML (no "--" inside the comment), not only what MuJoCo accepts
     m = mujoco.MjModel.from_xml_path(str(out))
     ref = build_model()
     assert (m.nbody, m.nq, m.nv, m.nsite, m.nkey) == (ref.nbody, ref.nq, ref.nv, ref.nsite, 1)
@@ -111,6 +114,9 @@ def test_elbow_mjcf_plant_drops_like_the_elbow_model_in_c_mujoco(tmp_path, capsy
     assert main(["export", "--model", "elbow", "--format", "mjcf", "--fit", str(_fit_json(tmp_path, params,
                  "open_eye_relaxed")), "--condition", "open_eye_relaxed", "--out", str(out)]) == 0
     assert "NOT in this file" in out.read_text() and "delayed PID" in out.read_text()
+    import xml.etree.ElementTree as ET
+
+    ET.fromstring(out.read_text())
     m = mujoco.MjModel.from_xml_path(str(out))
     d = mujoco.MjData(m)
     from jaxelbow.elbow.anthropometry import Subject

@@ -94,14 +94,15 @@ def test_bad_input():
         ResponseSet.from_traces({})
 
 
-def test_fit_command_line(tmp_path, capsys):
+def test_fit_command_line(tmp_path, capsys, monkeypatch):
     from jaxelbow.cli import main
     from jaxelbow.dataset import write_responses
 
     write_responses(tmp_path / "responses.csv", video_responses(TRUTH))
     out = tmp_path / "out"
-    rc = main(["fit", "--data", str(tmp_path), "--structure", "free", "--free", "kp,latency", "--starts", "4",
-               "--steps", "40", "--out", str(out), "--json", "--no-plot"])
+    monkeypatch.chdir(tmp_path)  # a relative --data: fit.json must still find it from elsewhere
+    rc = main(["fit", "--data", ".", "--structure", "free", "--free", "kp,latency", "--starts", "4",
+               "--steps", "40", "--out", str(out), "--json", "--no-plot", "--height-m", "1.80"])
     assert rc == 0
     payload = json.loads(capsys.readouterr().out)
     saved = json.loads((out / "fit.json").read_text())
@@ -116,7 +117,7 @@ def test_fit_command_line(tmp_path, capsys):
     assert any("without meeting its convergence" in w for w in saved["warnings"]) == (opt["stopped"] == "max_steps")
     assert all(q["at_bound"] in (None, "lower", "upper") for q in saved["structure"]["quantities"].values())
     # intervals keyed like the structure's free quantities, around the MAP, inside the bounds
-    assert saved["schema_version"] == 4 and saved["protocol"]["dt"] == 1e-3 and saved["subject"]["height_m"] == 1.72 and set(saved["intervals"]) == {"kp[closed_eye_tensed]",
+    assert saved["schema_version"] == 4 and saved["protocol"]["dt"] == 1e-3 and saved["subject"]["height_m"] == 1.80 and set(saved["intervals"]) == {"kp[closed_eye_tensed]",
                                                                        "latency[closed_eye_tensed]"}
     for name, (lo, hi) in saved["intervals"].items():
         q = saved["structure"]["quantities"][name]
@@ -147,6 +148,9 @@ def test_fit_command_line(tmp_path, capsys):
         assert not (tmp_path / "o3" / "fit.json").exists()
 
     # the HTML validation report re-simulates from fit.json and re-scores against the same data
+    assert saved["data"]["source"] == str((tmp_path / "responses.csv").resolve())
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
     report = tmp_path / "report.html"
     import pandas as pd
 

@@ -144,9 +144,32 @@ def test_corridors_and_score_commands_read_a_folder(tmp_path, _cli):
     csv = Path(__file__).resolve().parents[1] / "data" / "virtual_volunteers"
     p = _cli("corridors", "--data", str(csv), "--out", str(bad), "--cfc", "60")
     assert p.returncode == 2 and "--cfc applies to a folder of ISO-MME tests" in p.stderr and not bad.exists()
+    # score rates a simulation against the folder's subjects' mean (the mean itself rates 1)
+    sim = tmp_path / "sim.csv"
+    sim.write_text("time_s,hand_y_mm\n" + "".join(f"{t:.3f},{y * 1e3:.6f}\n" for t, y in zip(T - 0.02, mean)))
+    p = _cli("score", "--test", str(root), "--sim", str(sim), "--json")
+    assert p.returncode == 0, p.stderr
+    import json
+
+    assert json.loads(p.stdout)["cora"]["total"] == pytest.approx(1.0, abs=1e-3)
+    for argv in (["--test", str(csv / "responses_SYNTHETIC.csv"), "--cfc", "60"],
+                 ["--test", str(sim), "--channel", "X"]):
+        p = _cli("score", *argv, "--sim", str(sim))
+        assert p.returncode == 2 and "applies to a folder of ISO-MME tests" in p.stderr, p.stderr
 
 
 PYISOMME = Path(__file__).parent / "data" / "isomme_pyisomme"
+
+
+def test_duplicate_test_names_and_excel_mappings(tmp_path):
+    root = _folder(tmp_path)
+    shutil.copytree(root / "S1T2", root / "S1T2_rerun")  # the same .mme name in a second folder
+    with pytest.raises(InputError, match="test 'S1T2' again"):
+        isomme.responses_from_isomme(root)
+    shutil.rmtree(root / "S1T2_rerun")
+    m = root / "mapping.csv"
+    m.write_bytes(b"\xef\xbb\xbf" + m.read_bytes())  # Excel's UTF-8 BOM
+    assert len(isomme.responses_from_isomme(root)) == 4
 
 
 def test_reads_what_pyisomme_writes():
@@ -182,12 +205,24 @@ def test_simulate_writes_an_isomme_test(tmp_path, _cli):
     np.testing.assert_allclose(-hand.si()[1], traj["hand_y_mm"] * 1e-3, atol=1e-9)  # z down
     np.testing.assert_allclose(hand.time, traj["time_s"], atol=1e-12)
     assert json.loads(p.stdout)["peak_mm"] == pytest.approx(-hand.values.max(), abs=1e-6)
-    # refuses to replace something that is not an ISO-MME test
+    # a test jaxelbow wrote is replaced; anything else is refused and left as it was
+    assert _cli("simulate", "--isomme", str(out), "--condition", "open_eye_relaxed").returncode == 0
+    assert isomme.read_test(out).channels[HAND].values.max() > hand.values.max()  # the relaxed run's drop
     (tmp_path / "keep").mkdir()
     (tmp_path / "keep" / "notes.txt").write_text("mine")
-    p = _cli("simulate", "--isomme", str(tmp_path / "keep"))
-    assert p.returncode == 2 and "not an ISO-MME test folder" in p.stderr
-    assert (tmp_path / "keep" / "notes.txt").read_text() == "mine"
+    measured = tmp_path / "VOL01_T1"
+    shutil.copytree(PYISOMME / "VOL01_T1", measured)  # a measured test (written by pyisomme)
+    (measured / "Photo").mkdir()
+    for target in (tmp_path / "keep", measured):
+        before = sorted(str(f.relative_to(target)) for f in target.rglob("*"))
+        p = _cli("simulate", "--isomme", str(target))
+        assert p.returncode == 2 and "not an ISO-MME test written by jaxelbow" in p.stderr, p.stderr
+        assert sorted(str(f.relative_to(target)) for f in target.rglob("*")) == before
+    p = _cli("simulate", "--isomme", str(tmp_path / "run1"), "--out", str(tmp_path / "run1" / "traj.csv"))
+    assert p.returncode == 2 and "lies inside --isomme" in p.stderr and not (tmp_path / "run1").exists()
+    import stat
+
+    assert stat.S_IMODE(out.stat().st_mode) & 0o044  # group/others may read it (not mkdtemp's 0700)
 
 
 def test_body_channels_codes_and_values(tmp_path):

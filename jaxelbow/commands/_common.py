@@ -237,8 +237,19 @@ def add_isomme_args(p: argparse.ArgumentParser) -> None:
                    "wrist data are scaled to the grip by the model's radius ratio)")
     g.add_argument("--t0", type=float, default=0.0, metavar="S",
                    help="the cut's time on the channels' time axis [s] (default 0)")
-    g.add_argument("--cfc", type=float, metavar="CLASS", help="CFC-filter the channels first (SAE J211: 60, 180, "
-                   "600, 1000); refused when the sampling rate is below 10 x CFC")
+    g.add_argument("--cfc", type=int, choices=(60, 180, 600, 1000), metavar="CLASS", help="CFC-filter the channels "
+                   "first (SAE J211 class 60, 180, 600 or 1000); refused when the sampling rate is below 10 x CFC")
+
+
+def refuse_isomme_options(args, path, what: str) -> None:
+    """One line if an ISO-MME reading option was given for data that are not ISO-MME tests."""
+    given = [o for o, v in (("--mapping", getattr(args, "mapping", None)),
+                            ("--channel", getattr(args, "channel", None)),
+                            ("--cfc", getattr(args, "cfc", None)),
+                            ("--t0", getattr(args, "t0", 0.0) or None),
+                            ("--point", None if getattr(args, "point", "grip") == "grip" else args.point)) if v is not None]
+    if given:
+        raise InputError(f"{given[0]} applies to a folder of ISO-MME tests; {what} {path} is not one")
 
 
 def load_responses(path, args, what: str = "--data"):
@@ -247,12 +258,9 @@ def load_responses(path, args, what: str = "--data"):
     given for a CSV are refused in one line."""
     from .. import dataset, isomme
 
-    iso_opts = [o for o, v in (("--mapping", getattr(args, "mapping", None)),
-                               ("--channel", getattr(args, "channel", None)),
-                               ("--cfc", getattr(args, "cfc", None)),
-                               ("--t0", getattr(args, "t0", 0.0) or None),
-                               ("--point", None if getattr(args, "point", "grip") == "grip" else args.point)) if v is not None]
     p = Path(path)
+    if p.is_file() and p.suffix.lower() == ".mme":
+        p = p.parent  # one test: its folder
     if p.is_dir() and isomme.is_isomme(p):
         point = getattr(args, "point", "grip")
         if point not in ("grip", "wrist"):
@@ -266,8 +274,7 @@ def load_responses(path, args, what: str = "--data"):
                                                  t0=getattr(args, "t0", 0.0), cfc=getattr(args, "cfc", None),
                                                  scale=scale)
         return p, responses
-    if iso_opts:
-        raise InputError(f"{iso_opts[0]} applies to a folder of ISO-MME tests; {what} {path} is not one")
+    refuse_isomme_options(args, path, what)
     src = dataset.find_responses(path, what)
     return src, dataset.read_responses(src)
 
@@ -279,5 +286,12 @@ def reader_options(src, args) -> dict:
 
     if not is_isomme(src):
         return {"format": "csv"}
-    return {"format": "isomme", "mapping": getattr(args, "mapping", None), "channel": getattr(args, "channel", None),
-            "point": getattr(args, "point", "grip"), "t0": getattr(args, "t0", 0.0), "cfc": getattr(args, "cfc", None)}
+    mapping = getattr(args, "mapping", None)
+    out = {"format": "isomme", "mapping": None if mapping is None else str(Path(mapping).resolve()),
+           "channel": getattr(args, "channel", None), "point": getattr(args, "point", "grip"),
+           "t0": getattr(args, "t0", 0.0), "cfc": getattr(args, "cfc", None)}
+    if mapping is not None:  # a mapping outside the data folder is part of what was read
+        from ..fit.report import file_sha256
+
+        out["mapping_sha256"] = file_sha256(mapping)
+    return out

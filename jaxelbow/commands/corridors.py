@@ -81,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         from ..arclength import arcgen_corridors, write_arc_corridors
 
         arcs = arcgen_corridors(responses, grid_dt=args.grid_dt, average_trials=not args.pool_trials,
-                                n_points=args.arc_points, resolution=args.arc_resolution)
+                                n_points=args.arc_points, resolution=args.arc_resolution, t_start=args.t_start,
+                                t_end=args.t_end)
     write_corridors(out, corridors)
     if arcs is not None:
         write_arc_corridors(arc_out, arcs)

@@ -21,7 +21,7 @@ FORMATS = ("mjcf", "lsdyna")
 
 _HEADER = """<!--
   jaxelbow whole-body occupant: the plant only ({subject}; posture {posture}; keyframe 0 = the posture).
-  Written by `jaxelbow export --model body --format mjcf`. MuJoCo's joint stiffness, damping, limits and
+  Written by jaxelbow export (model body, format mjcf). MuJoCo's joint stiffness, damping, limits and
   contacts are off on purpose: jaxelbow computes these at run time and this file does NOT contain them:
   - the passive joint elements (moment-angle curves with end-range stiffening, direction-dependent
     damping: data/body/passive_joints.csv, jaxelbow.body.passive);
@@ -62,6 +62,10 @@ def run(args: argparse.Namespace) -> int:
     if args.occupant not in ("driver", "passenger"):
         raise InputError(f"--occupant {args.occupant!r}; valid: driver, passenger")
     check_output_path(args.out, "--out")
+    from pathlib import Path
+
+    if args.fit is not None and Path(args.fit).resolve() == Path(args.out).resolve():
+        raise InputError(f"--out {args.out} is the --fit file")
     if args.model == "elbow":
         return _elbow(args)
     if args.fit is not None:
@@ -108,9 +112,10 @@ def _elbow(args) -> int:
             raise InputError(f"--condition {condition!r} is not in {args.fit} (has {', '.join(fit['parameters'])})")
         try:
             params = ELBOW.Params(**{k: float(v) for k, v in fit["parameters"][condition].items()})
-            subject, protocol = Subject(**fit["subject"]), Protocol(**fit["protocol"])
-        except TypeError as exc:
-            raise InputError(f"--fit {args.fit}: does not match this version ({exc})") from None
+            subject = Subject(**{k: float(v) for k, v in fit["subject"].items()})
+            protocol = Protocol(**fit["protocol"])
+        except (TypeError, ValueError, AttributeError) as exc:
+            raise InputError(f"--fit {args.fit}: malformed parameters, subject or protocol ({exc})") from None
         validate_subject(subject)
         label = f"fit {args.fit}, {condition}"
     else:

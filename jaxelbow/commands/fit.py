@@ -7,6 +7,7 @@ import dataclasses
 import json
 import sys
 import time
+from pathlib import Path
 
 from ..errors import InputError
 from ._common import (add_protocol_args, add_subject_args, check_output_dir, check_output_path, param_units_help,
@@ -166,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
         unc.posterior = post
     for w in fit_warnings(result) + (unc.warnings if unc else []) + (post["warnings"] if post else []):
         print(f"warning: {w}", file=sys.stderr)
-    data = {"source": str(src), "synthetic": synthetic, "subjects": responses.subjects(),
+    data = {"source": str(Path(src).resolve()), "synthetic": synthetic, "subjects": responses.subjects(),
             "conditions": list(targets), "n_traces": len(responses), "sha256": file_sha256(src),
             "reader": reader_options(src, args)}
     payload = result_to_dict(result, data=data, sensitivity=sens, identifiability=ident, uncertainty=unc,

@@ -117,6 +117,10 @@ def run(args: argparse.Namespace) -> int:
         from ..resources import default_dataset
 
         args.reference = str(default_dataset())
+    if args.reference.lower() == "none":
+        from ._common import refuse_isomme_options
+
+        refuse_isomme_options(args, args.reference, "--reference")
     if args.reference.lower() != "none":
         from ..elbow.protocol import Protocol
         from ..reference import load_references
@@ -131,6 +135,9 @@ def run(args: argparse.Namespace) -> int:
 
             refs = references_from_responses(load_responses(args.reference, args, "--reference")[1], Protocol())
         else:
+            from ._common import refuse_isomme_options
+
+            refuse_isomme_options(args, args.reference, "--reference")
             refs = load_references(args.reference, Protocol())
         missing = [c for c in args.conditions if c not in refs]
         if missing:
@@ -313,6 +320,9 @@ def _run_body(args, out) -> int:
 
     if args.forearm_hand:
         raise InputError("--forearm-hand applies to the elbow; the body population samples --body-mass")
+    from ._common import refuse_isomme_options
+
+    refuse_isomme_options(args, args.reference, "--reference (body test traces)")
     args.scenario, args.occupant = args.scenario or "braking", args.occupant or "driver"
     from .body import vehicle_scenario
 

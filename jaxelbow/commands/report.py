@@ -30,6 +30,13 @@ def run(args: argparse.Namespace) -> int:
     from ._common import check_output_path
 
     check_output_path(args.out, "--out")
+    from pathlib import Path
+
+    from ..errors import InputError
+
+    for opt, other in (("--fit", args.fit), ("--data", args.data), ("--sweep", args.sweep)):
+        if other is not None and Path(other).resolve() == Path(args.out).resolve():
+            raise InputError(f"--out {args.out} is the {opt} file")
     from ..htmlreport import write_report
 
     scores = write_report(args.out, args.fit, data=args.data, sweep=args.sweep)

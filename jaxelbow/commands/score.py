@@ -155,9 +155,8 @@ def _reference(args, grid, interval, opts):
 
     from ..reference import csv_header
     from .. import dataset
-    from ..isomme import is_isomme
 
-    iso = is_isomme(args.test)
+    iso = getattr(args, "iso_responses", None) is not None
     header = set(dataset.RESPONSE_COLUMNS) if iso else set(csv_header(args.test))
 
     if set(dataset.RESPONSE_COLUMNS) <= header:
@@ -165,9 +164,7 @@ def _reference(args, grid, interval, opts):
         window = dataset.RECORD_WINDOW
         interval = (max(interval[0], window[0]) if opts.T_MIN is None else interval[0],
                     min(interval[1], window[1]) if opts.T_MAX is None else interval[1])
-        from ._common import load_responses
-
-        responses = load_responses(args.test, args, "--test")[1] if iso else dataset.read_responses(args.test)
+        responses = args.iso_responses if iso else dataset.read_responses(args.test)
         cond = _pick_condition(responses.conditions(), args, args.test)
         keys = [k for k in responses if k[1] == cond and (args.subject is None or k[0] in args.subject)
                 and (args.trial is None or k[2] in args.trial)]
@@ -208,13 +205,25 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from .. import dataset
     from ..metrics import CoraOptions, read_coraplus_parameters
     from ..reference import csv_header, iso_score, score
 
     opts = read_coraplus_parameters(args.cora_params) if args.cora_params else CoraOptions()
     t_sim, y_sim = read_signal_csv(args.sim, args.column)
     step = float(np.mean(np.diff(t_sim)))
-    test_kind = csv_header(args.test)
+    from ..isomme import is_isomme
+    from ._common import load_responses, refuse_isomme_options
+
+    args.iso_responses = None
+    if is_isomme(args.test):  # a folder of ISO-MME tests: read once, rated like a responses file
+        args.iso_responses = load_responses(args.test, args, "--test")[1]
+        test_kind = list(dataset.RESPONSE_COLUMNS)
+        last_test = max(float(t[-1]) for t, _ in args.iso_responses.values())
+    else:
+        refuse_isomme_options(args, args.test, "--test")
+        test_kind = csv_header(args.test)
+        last_test = None
     if "time_s" in test_kind and not ({"subject", "condition"} & set(test_kind)):
         t_test, _ = read_signal_csv(args.test, args.column)
         step = min(step, float(np.mean(np.diff(t_test))))
@@ -224,7 +233,8 @@ def _run(args: argparse.Namespace) -> int:
     n = int(math.floor(t_sim[-1] / step + 1e-9)) + 1
     grid = _Grid(step, n)
     # the test's own window first (on a grid long enough for the test), then the simulation's cover of it
-    n_test = int(math.floor(max(_last_time(args.test), t_sim[-1]) / step + 1e-9)) + 1
+    last_test = _last_time(args.test) if last_test is None else last_test
+    n_test = int(math.floor(max(last_test, t_sim[-1]) / step + 1e-9)) + 1
     ref, what = _reference(args, _Grid(step, n_test), (lo, hi), opts)
     want = (float(ref.time[0]), float(ref.time[-1]))
     got = (max(want[0], float(t_sim[0])), min(want[1], float(t_sim[-1])))

@@ -56,9 +56,7 @@ def lsdyna_fragment(params, *, subject=AVERAGE_SUBJECT, protocol: Protocol = Pro
     for name, v in p.items():
         if not math.isfinite(v):
             raise InputError(f"parameter {name}={v!r} is not finite")
-    if float(getattr(params, "activation_tau", 0.0)) > 0:
-        raise InputError("activation_tau > 0 has no LS-DYNA counterpart in this fragment; export a fit without "
-                         "activation dynamics")
+    _check_exportable(params)
     plant = build_plant(subject, protocol)
     p["hold_torque"] = float(plant.hold_torque)
     lines = [
@@ -115,10 +113,21 @@ def _wrap(lines):
     return out
 
 
+def _check_exportable(params) -> None:
+    """Refuse parameters the exported files cannot carry (one line)."""
+    if float(getattr(params, "activation_tau", 0.0)) > 0:
+        raise InputError("activation_tau > 0 has no counterpart in the exported files; export a fit without "
+                         "activation dynamics")
+    if math.isfinite(float(getattr(params, "tau_max", math.inf))):
+        raise InputError(f"tau_max={float(params.tau_max):g} N*m (a saturated active torque) has no counterpart in "
+                         "the exported files; export parameters without saturation")
+
+
 def mjcf_plant(params, *, subject=AVERAGE_SUBJECT, protocol: Protocol = Protocol(), label: str = "") -> str:
     """The MJCF text of the elbow plant (module docstring)."""
     import mujoco
 
+    _check_exportable(params)
     seg = arm_segments(subject)
     plant = build_plant(subject, protocol)
     m = float(seg.forearm_mass + seg.hand_mass)
@@ -155,9 +164,10 @@ def mjcf_plant(params, *, subject=AVERAGE_SUBJECT, protocol: Protocol = Protocol
     a.ctrllimited = False
     spec.compile()
     xml = spec.to_xml()
+    label = label.replace("--", "- -")  # "--" may not appear inside an XML comment
     header = f"""<!--
-  jaxelbow active elbow: the plant only{(' (' + label + ')') if label else ''}. Written by `jaxelbow export
-  --model elbow --format mjcf`. Subject H = {float(subject.height_m):.3f} m, forearm+hand
+  jaxelbow active elbow: the plant only{(' (' + label + ')') if label else ''}. Written by jaxelbow export
+  (model elbow, format mjcf). Subject H = {float(subject.height_m):.3f} m, forearm+hand
   {float(subject.forearm_hand_kg):.3f} kg (de Leva; docs/model.md §3); qpos = elbow angle from the horizontal
   forearm, flexion positive; hand_grip site = the hand point jaxelbow reports (z = r_h sin theta).
   Holding torque: set ctrl[elbow_torque] = tau_0 = {float(plant.hold_torque):.6g} N*m (5 kg held, forearm level).

@@ -20,7 +20,7 @@ def plot_fit(path, result: FitResult, references, *, subject=None, protocol=None
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
     sims = {}
-    t = np.arange(protocol.n_outputs) * protocol.output_dt
+    t = np.asarray(model.output_times(protocol), float)
     with jax.enable_x64(True):
         for c, p in result.params.items():
             first = references[c].channels[0].name
