@@ -32,7 +32,8 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
     old.write_text('{"schema_version": 3}')
     for argv, word in ((["--model", "arm", "--format", "mjcf"], "'arm'"),
                        (["--model", "body", "--format", "lsdyna", "--condition", "sleepy"], "'sleepy'"),
-                       (["--model", "body", "--format", "lsdyna", "--fit", str(old)], "--fit applies to --model elbow"),
+                       (["--model", "body", "--format", "lsdyna", "--fit", str(old)], "not a fit.json of `jaxelbow body fit`"),
+                       (["--model", "body", "--format", "mjcf", "--fit", str(old)], "--fit applies to --model elbow"),
                        (["--model", "body", "--format", "step"], "'step'"),
                        (["--model", "body", "--format", "mjcf", "--condition", "open_eye_tensed"], "--condition applies"),
                        (["--model", "elbow", "--format", "lsdyna", "--condition", "sleepy"], "sleepy"),
@@ -177,3 +178,23 @@ def test_body_lsdyna_fragment_holds_every_joint_and_the_passive_curves(tmp_path,
     assert knee_card[0][1:5] == ["&jp11a", "&jp11b", "&jc11a", "&jc11b"]
     assert knee_card[1] == [str(9100 + 2 * knee), "0", "0", str(9101 + 2 * knee), "0", "0"]
     assert all(v != "0" for v in joints[4][1])
+
+
+def test_body_lsdyna_takes_a_body_fit(tmp_path, capsys):
+    """``--fit`` with a ``jaxelbow body fit`` fit.json: its fitted values replace the preset's for that condition."""
+    import json
+
+    from jaxelbow.lsdyna import parse_keywords
+
+    fit = {"model": "body", "conditions": ["relaxed_unaware"],
+           "free": {"kp_neck[relaxed_unaware]": {"value": 7.3}, "latency_spine[relaxed_unaware]": {"value": 0.0205},
+                    "kp_neck[braced_unaware]": {"value": 99.0}}}
+    (tmp_path / "fit.json").write_text(json.dumps(fit))
+    out = tmp_path / "b.k"
+    assert main(["export", "--model", "body", "--format", "lsdyna", "--fit", str(tmp_path / "fit.json"),
+                 "--out", str(out)]) == 0
+    values = {c[0].split()[1]: float(c[1]) for c in parse_keywords(out.read_text())[1][1]}
+    assert values["jkpnk"] == pytest.approx(7.3) and values["jdlsp"] == pytest.approx(20.5)
+    assert main(["export", "--model", "body", "--format", "lsdyna", "--fit", str(tmp_path / "fit.json"),
+                 "--condition", "braced_aware", "--out", str(tmp_path / "c.k")]) == 2
+    assert "'braced_aware' is not in" in capsys.readouterr().err

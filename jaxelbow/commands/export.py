@@ -68,11 +68,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--out {args.out} is the --fit file")
     if args.model == "elbow":
         return _elbow(args)
-    if args.fit is not None:
-        raise InputError("--fit applies to --model elbow (a body fit's values: set them with --condition's preset "
-                         "or in the library)")
     if args.format == "lsdyna":
         return _body_lsdyna(args)
+    if args.fit is not None:
+        raise InputError("--fit applies to --model elbow, or to --model body --format lsdyna")
     if args.condition is not None:
         raise InputError("--condition applies to --model elbow, or to --model body --format lsdyna")
     subject = body_subject_from_args(args)
@@ -141,8 +140,45 @@ def _body_lsdyna(args) -> int:
                          "holds the joints' passive elements and the controller's constants, not the segments)")
     condition = args.condition or "relaxed_unaware"
     params = body_preset(condition)  # an unknown name: one line
-    text = lsdyna_fragment(params, label=f"preset {condition}")
+    label = f"preset {condition}"
+    if args.fit is not None:
+        params, label = _body_fit_params(args.fit, condition, params)
+    text = lsdyna_fragment(params, label=label)
     with atomic_write(args.out, encoding="utf-8") as fh:
         fh.write(text)
-    print(f"wrote {args.out} (lsdyna, body, preset {condition})")
+    print(f"wrote {args.out} (lsdyna, body, {label})")
     return 0
+
+
+def _body_fit_params(path, condition, preset):
+    """The preset of ``condition`` with the values a ``jaxelbow body fit`` fit.json fitted for it
+    (its ``free`` quantities, named ``field`` or ``field[condition]``)."""
+    import json
+    import math
+
+    try:
+        fit = json.loads(open(path, encoding="utf-8").read())
+    except FileNotFoundError:
+        raise InputError(f"--fit {path}: file not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"--fit {path}: not a readable JSON file ({exc})") from None
+    if not isinstance(fit, dict) or fit.get("model") != "body" or not isinstance(fit.get("free"), dict):
+        raise InputError(f"--fit {path}: not a fit.json of `jaxelbow body fit` (model 'body' with 'free' values)")
+    if condition not in (fit.get("conditions") or []):
+        raise InputError(f"--condition {condition!r} is not in {path} (has {', '.join(fit.get('conditions') or [])})")
+    values = {}
+    for name, q in fit["free"].items():
+        field, _, cond = name.partition("[")
+        cond = cond.rstrip("]")
+        if cond and cond != condition:
+            continue
+        if field not in preset._fields:
+            raise InputError(f"--fit {path}: {name!r} is not a BodyParams field")
+        try:
+            v = float(q["value"])
+        except (TypeError, KeyError, ValueError):
+            raise InputError(f"--fit {path}: {name!r} has no numeric value") from None
+        if not math.isfinite(v):
+            raise InputError(f"--fit {path}: {name}={v!r} is not finite")
+        values[field] = v
+    return preset._replace(**values), f"body fit {path}, {condition} ({', '.join(sorted(values))} fitted)"
