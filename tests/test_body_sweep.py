@@ -61,7 +61,7 @@ def test_a_body_sweep_takes_traces_not_elbow_corridors(tmp_path):
         parse_spec(_spec(reference={"corridors": "c.csv"}), source="bad.toml", base_dir=tmp_path)
     for ref, outputs, msg in (({"traces": "c.csv", "grid_dt": 0.01}, None, "grid_dt applies to corridors/dataset"),
                               ({"traces": "c.csv", "channels": "head_x"}, None, "must be a list"),
-                              ({"traces": "c.csv"}, {"metrics": ["cora", "iso18571"]}, "'iso18571' is not built")):
+                              ({"traces": "c.csv", "weights": {"head_x": "x"}}, None, "weights.head_x")):
         over = {"reference": ref} | ({"outputs": outputs} if outputs else {})
         with pytest.raises(InputError, match=re.escape(msg)):
             parse_spec(_spec(**over), source="bad.toml", base_dir=tmp_path)
@@ -260,7 +260,8 @@ def test_a_body_sweep_scored_against_traces(body_table, tmp_path):
     traces = tmp_path / "traces.csv"
     traces.write_text("condition,channel,unit,time_s,value\n" + "".join(
         f"relaxed_unaware,head_x,mm,{ti:.6f},{v:.6f}\n" for ti, v in zip(t[::5], kept[1][::5])))
-    scored = parse_spec(_spec(reference={"traces": str(traces)}), source="body_test.toml")
+    scored = parse_spec(_spec(reference={"traces": str(traces)}, outputs={"metrics": ["cora", "iso18571"]}),
+                        source="body_test.toml")
     res = run_sweep(scored, tmp_path / "s.parquet", progress=False)
     sdf = pd.read_parquet(tmp_path / "s.parquet")
     assert res.status_counts == {"ok": 6, "nonfinite": 0}
@@ -273,3 +274,8 @@ def test_a_body_sweep_scored_against_traces(body_table, tmp_path):
     with jax.enable_x64(True):
         expect = np.asarray(score(ref, {"head_x": kept.astype(np.float64) * 1e-3}).total)
     assert np.allclose(cora, expect, atol=2e-3), (cora, expect)
+    from jaxelbow.reference import iso_score
+
+    iso = sdf["iso_overall"].to_numpy()
+    assert iso[1] == pytest.approx(1.0, abs=2e-3)
+    assert iso[0] == pytest.approx(iso_score(ref, {"head_x": kept[0].astype(float) * 1e-3}).overall, abs=2e-3)

@@ -196,14 +196,17 @@ def _score_host(res: dict, conds, ref) -> None:
     res["cora"] = {f: np.stack([np.asarray(getattr(p, f), np.float32) for p in per]) for f in CORA_COLUMNS}
 
 
-def _iso_columns(y: np.ndarray, finite: np.ndarray, ref, rows: int) -> dict:
-    """ISO/TS 18571 of each finite row of ``y`` ([m], full record) against the Reference ``ref``."""
+def _iso_columns(y, finite: np.ndarray, ref, rows: int) -> dict:
+    """ISO/TS 18571 of each finite row of ``y`` ([m], full record; or ``{channel: rows}`` for a
+    multi-channel reference) against the Reference ``ref``."""
     from ..reference import iso_score
 
-    y = y[:rows]
-    cols = {c: np.full(len(y), np.nan) for c in ISO_COLUMNS.values()}
-    for i in np.flatnonzero(finite[: len(y)]):
-        r = iso_score(ref, y[i].astype(float))
+    multi = isinstance(y, dict)
+    y = {k: v[:rows] for k, v in y.items()} if multi else y[:rows]
+    n = len(next(iter(y.values()))) if multi else len(y)
+    cols = {c: np.full(n, np.nan) for c in ISO_COLUMNS.values()}
+    for i in np.flatnonzero(finite[:n]):
+        r = iso_score(ref, {k: v[i].astype(float) for k, v in y.items()} if multi else y[i].astype(float))
         for f, c in ISO_COLUMNS.items():
             cols[c][i] = getattr(r, f)
     return cols
@@ -556,12 +559,13 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
                     t0 = time.perf_counter()
                     _score_host(res, [ch.condition for ch in batch] + [batch[-1].condition] * (group - len(batch)), ref)
                     timings["score"] += time.perf_counter() - t0
-                y_host = np.asarray(res["y"]) if (keep or iso) else None
+                y_host = np.asarray(res["y"]) if (keep or (iso and not traces)) else None
                 for g, ch in enumerate(batch):
                     iso_cols = None
                     if iso:
                         t0 = time.perf_counter()
-                        iso_cols = _iso_columns(y_host[g], res["finite"][g], ref[ch.condition], built[g][2]["set_id"].size)
+                        rows_y = {k: v[g] for k, v in res["extra"].items()} if traces else y_host[g]
+                        iso_cols = _iso_columns(rows_y, res["finite"][g], ref[ch.condition], built[g][2]["set_id"].size)
                         timings["iso"] += time.perf_counter() - t0
                     write(ch, built[g][2], res, g, y_host, iso_cols)
     finally:
@@ -589,7 +593,7 @@ def _run_dask(client, todo, inputs, cfg, ref, ref_arrays, keep, iso, write, timi
     def submit(ch):
         p, s, meta = inputs(ch)
         x, b = ref_arrays([ch.condition])
-        iso_ref = ref[ch.condition] if iso else None
+        iso_ref = ref[ch.condition] if iso and not traces else None  # traces: rated here, after the chunk
         fut = client.submit(_dask_task, cfg, p, s, x, b, iso_ref, keep, meta["set_id"].size, key=f"jaxelbow-chunk-{ch.index}-{os.getpid()}",
                             pure=False)
         meta_of[fut.key] = (ch, meta)
@@ -606,6 +610,9 @@ def _run_dask(client, todo, inputs, cfg, ref, ref_arrays, keep, iso, write, timi
         workers[pid] = count
         if traces:
             _score_host(res, [ch.condition], ref)
+            if iso:
+                res["iso"] = _iso_columns({k: v[0] for k, v in res["extra"].items()}, res["finite"][0],
+                                          ref[ch.condition], meta["set_id"].size)
         write(ch, meta, res, 0, res["y"], res.get("iso"))
         nxt = next(pending, None)
         if nxt is not None:

@@ -366,7 +366,7 @@ def _parse_reference(src: str, t, base_dir: Path) -> ReferenceSpec | None:
     return ReferenceSpec(kind, str(p.resolve()), bands, grid_dt)
 
 
-def _parse_outputs(src: str, t, has_reference: bool, traces: bool = False) -> OutputSpec:
+def _parse_outputs(src: str, t, has_reference: bool) -> OutputSpec:
     if t is None:
         t = {}
     where = f"{src}: [outputs]"
@@ -383,8 +383,6 @@ def _parse_outputs(src: str, t, has_reference: bool, traces: bool = False) -> Ou
             raise InputError(f"{where}: unknown metric {m!r}; valid: {', '.join(METRICS)}")
     if metrics and not has_reference:
         raise InputError(f"{where}: metrics={metrics!r} need a [reference] to score against")
-    if traces and "iso18571" in metrics:
-        raise InputError(f"{where}: metrics 'iso18571' is not built for a sweep scored against traces (CORA is)")
     keep = t.get("keep_trajectories", False)
     if keep is False:
         keep = None
@@ -486,8 +484,7 @@ def parse_spec(data: dict, *, source: str = "<memory>", base_dir: str | Path = "
         seed=seed,
         chunk_size=chunk,
         reference=reference,
-        outputs=_parse_outputs(src, data.get("outputs"), reference is not None,
-                               traces=reference is not None and reference.kind == "traces"),
+        outputs=_parse_outputs(src, data.get("outputs"), reference is not None),
         source=source,
         model=model_name,
     )
