@@ -213,8 +213,8 @@ def test_read_pulse_csv(tmp_path):
     ("time_s,ax_mps2,ay_mps2\n0,0,0\n0,0,0\n", r"pulse.csv:3: time_s=0.0 is not after 0.0"),
     ("time_s,ax_mps2,ay_mps2\n0,0,0\n", r"1 data row\(s\); a pulse needs at least 2"),
     ("time_s,ax_mps2,ay_mps2\n0,0,0\n1,-600,0\n", r"pulse.csv:3: ax_mps2='-600' m/s\^2 is out of range"),
-    ("time_s,ax_mps2,ay_mps2,yaw_rate_radps\n0,0,0,0\n1,0,0,0.1\n",
-     r"pulse.csv:3: yaw_rate_radps='0.1': yaw-rate terms \(centrifugal, Euler\) are not modelled yet"),
+    ("time_s,ax_mps2,ay_mps2,yaw_rate_radps\n0,0,0,0\n1,0,0,12\n",
+     r"pulse.csv:3: yaw_rate_radps='12' is out of range \(\|r\| < 10 rad/s\)"),
 ])
 def test_read_pulse_csv_errors(tmp_path, text, match):
     with pytest.raises(InputError, match=match) as exc:
@@ -222,14 +222,28 @@ def test_read_pulse_csv_errors(tmp_path, text, match):
     assert "\n" not in str(exc.value)
 
 
-def test_yaw_refused_in_inertial_acceleration():
-    p = Pulse(jnp.array([0.0, 1.0]), jnp.zeros(2), jnp.zeros(2), jnp.array([0.0, 0.2]))
-    with pytest.raises(InputError, match="yaw-rate terms .* not modelled yet"):
-        inertial_acceleration(p, 0.5)
-    ok = p._replace(yaw_rate_radps=jnp.zeros(2))
-    np.testing.assert_allclose(inertial_acceleration(ok, 0.5), 0)
-    with pytest.raises(InputError, match="not modelled yet"):
-        jax.jit(inertial_acceleration)(p, 0.5)
+def test_yaw_rate_terms_of_the_rotating_vehicle_frame(tmp_path):
+    """A yaw rate r (J211 z down: nose right > 0) is ω = (0, 0, −r) in the model frame (z up). At a
+    point p moving with v: centrifugal ω²(p_x, p_y) outwards, Euler −ω̇×p, Coriolis −2ω×v; checked
+    against the cross products written out, and the rate read from a CSV column."""
+    from jaxelbow.body.scenario import yaw_acceleration, yaw_rate
+
+    p = read_pulse_csv(_csv(tmp_path, "time_s,ax_mps2,ay_mps2,yaw_rate_radps\n0,0,0,0\n1,0,0,0.5\n2,0,0,0.5\n"))
+    np.testing.assert_allclose(p.yaw_rate_radps, [0, 0.5, 0.5])
+    w, wd = yaw_rate(p, jnp.array([0.5, 1.5, 3.0]))
+    np.testing.assert_allclose(w, [-0.25, -0.5, -0.5])  # model z up: a right turn turns clockwise
+    np.testing.assert_allclose(wd, [-0.5, 0.0, 0.0])
+    pos, vel = np.array([0.3, -0.2, 0.8]), np.array([0.4, 1.0, -0.5])
+    for t in (0.5, 1.5):
+        om = np.array([0.0, 0.0, float(yaw_rate(p, t)[0])])
+        omd = np.array([0.0, 0.0, float(yaw_rate(p, t)[1])])
+        expect = -np.cross(om, np.cross(om, pos)) - np.cross(omd, pos) - 2 * np.cross(om, vel)
+        np.testing.assert_allclose(yaw_acceleration(p, t, pos, vel), expect, atol=1e-12)
+    # steady turn, a point at rest 1 m ahead of the origin: pure centrifugal, 0.25 m/s^2 forward (outwards)
+    np.testing.assert_allclose(yaw_acceleration(p, 1.5, np.array([1.0, 0, 0]), np.zeros(3)), [0.25, 0, 0], atol=1e-12)
+    assert jax.jit(yaw_acceleration)(p, 0.5, pos, vel).shape == (3,)
+    none = p._replace(yaw_rate_radps=None)
+    np.testing.assert_allclose(yaw_acceleration(none, 0.5, pos, vel), 0)
 
 
 def test_a_sampled_pulse_runs_like_the_analytic_one(tmp_path):
@@ -268,3 +282,35 @@ def test_command_line_pulse_errors_are_one_line(tmp_path, capsys):
     assert len(err) == 1 and "missing column(s) ay_mps2" in err[0]
     assert main(["body", "simulate", "--pulse", str(path), "--scenario", "braking"]) == 2
     assert "give one of them" in capsys.readouterr().err
+
+
+def test_a_yaw_pulse_reaches_the_bodies(tmp_path):
+    """The yaw column survives into the rollout's pulse, and the loads on every body differ from the
+    same pulse without yaw by exactly m_i times the rotating frame's accelerations at its CoM."""
+    import mujoco
+
+    from jaxelbow.body.restraints import place
+    from jaxelbow.body.rollout import Loads, external_loads, plant_for
+    from jaxelbow.body.scenario import pulse_from_scenario, scenario_from_pulse, yaw_acceleration
+
+    csv = _csv(tmp_path, "time_s,ax_mps2,ay_mps2,yaw_rate_radps\n0,0,0,0\n0.2,0,5,0.5\n1,0,5,0.5\n")
+    sc = scenario_from_pulse(read_pulse_csv(csv))
+    pulse = pulse_from_scenario(sc)
+    assert pulse.yaw_rate_radps is not None
+    np.testing.assert_allclose(np.interp(0.1, pulse.time_s, pulse.yaw_rate_radps), 0.25, atol=1e-9)
+    plant = plant_for(None, "driver")
+    m = plant.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = plant.qpos0
+    d.qvel[:] = np.random.default_rng(0).normal(size=m.nv) * 0.3  # moving bodies: Coriolis acts too
+    mujoco.mj_forward(m, d)
+    R = place(plant.restraints, m, d.site_xpos)
+    args = (d.site_xpos, d.cvel, d.subtree_com, d.xipos, 0.1, 1.0)
+    with_yaw = Loads(R, np.asarray(m.site_bodyid), m.nbody, np.asarray(m.body_mass), pulse, None, 0.0)
+    f_yaw, _ = external_loads(with_yaw, *args)
+    f_none, _ = external_loads(with_yaw._replace(pulse=pulse._replace(yaw_rate_radps=None)), *args)
+    v_com = d.cvel[:, 3:] + np.cross(d.cvel[:, :3], d.xipos - d.subtree_com[1])
+    expect = np.asarray(m.body_mass)[:, None] * np.asarray(yaw_acceleration(pulse, 0.1, d.xipos, v_com))
+    np.testing.assert_allclose(np.asarray(f_yaw - f_none)[:, :3], expect, atol=1e-9)
+    assert np.abs(expect).max() > 0.1  # not a trivial comparison
+    np.testing.assert_allclose(np.asarray(f_yaw - f_none)[:, 3:], 0, atol=1e-12)

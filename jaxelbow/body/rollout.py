@@ -413,7 +413,7 @@ def external_loads(L: Loads, site_xpos, cvel, subtree_com, xipos, t, loaded):
     on every body from the record's start (``loaded`` = 0 while settling). One implementation for the
     rollout and the C MuJoCo cross-check (jaxelbow.body.crosscheck)."""
     from .restraints import forces_to_xfrc, site_forces
-    from .scenario import inertial_acceleration
+    from .scenario import inertial_acceleration, yaw_acceleration
 
     w = cvel[L.site_body, :3]
     v = cvel[L.site_body, 3:]
@@ -423,6 +423,9 @@ def external_loads(L: Loads, site_xpos, cvel, subtree_com, xipos, t, loaded):
     xfrc = forces_to_xfrc(L.restraints, L.site_body, L.nbody, site_xpos, xipos, f)
     if L.pulse is not None:
         a = inertial_acceleration(L.pulse, jnp.maximum(t, 0.0)) * loaded
+        if L.pulse.yaw_rate_radps is not None:  # the rotating frame: per body, at its CoM
+            v_com = cvel[:, 3:] + jnp.cross(cvel[:, :3], xipos - subtree_com[1])
+            a = a + yaw_acceleration(L.pulse, jnp.maximum(t, 0.0), xipos, v_com) * loaded
         xfrc = xfrc.at[:, :3].add(L.body_mass[:, None] * a)
     return xfrc, jnp.sum(tension)
 

@@ -11,9 +11,16 @@ Frames and signs
   f = −a_vehicle. In model coordinates :func:`inertial_acceleration` returns
   (f_x, f_y, f_z) = (−ax, +ay, 0): braking (ax < 0) pushes the occupant forward (+x); a right turn
   (ay > 0) pushes it to the left (+y, outwards of the curve). Gravity is not part of it (the body
-  model's own gravity, −9.81 m/s² along z, acts throughout, settling phase included), nor are vertical
-  vehicle motion and the yaw-rate terms (centrifugal and Euler accelerations of a rotating frame), which
-  are not modelled yet.
+  model's own gravity, −9.81 m/s² along z, acts throughout, settling phase included), nor is vertical
+  vehicle motion.
+- A **yaw rate** (``yaw_rate_radps``, J211: about z down, so positive turns the nose to the right; in
+  the model frame ω = (0, 0, −r)) makes the vehicle frame a rotating one: :func:`yaw_acceleration`
+  adds, per body at position p and velocity v in that frame, the centrifugal −ω×(ω×p), Euler −ω̇×p
+  and Coriolis −2ω×v accelerations. ``ax``/``ay`` are then the acceleration of the vehicle frame's
+  origin, the seat's H-point (where the occupant model's origin lies): a pulse measured elsewhere, at
+  the vehicle's centre of gravity for instance, has to be moved there first
+  (a_H = a_CG + ω̇×r + ω×(ω×r), r from the CG to the H-point). The rate is interpolated linearly, ω̇ is
+  the slope of each segment, and both hold (ω̇ = 0) outside the samples.
 
 Scenario files (TOML, shipped in ``data/body/scenarios``; :func:`list_scenarios` names them)::
 
@@ -39,7 +46,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -73,8 +79,8 @@ _PULSE_KEYS = {"ramp-hold": _RAMP_KEYS, "sine": _SINE_KEYS, "ramp-hold+sine": _R
 _PRETENSION_KEYS = {"enabled", "lead_s", "force_N"}
 _JERK_KEYS = {"arm", "elbow_flex_rad", "shoulder_flex_rad", "static_mass_kg", "jerk_mass_kg", "jerk_time_s", "jerk_mode"}
 
-#: Yaw refusal, one line (read_pulse_csv, inertial_acceleration).
-_YAW_MSG = "yaw-rate terms (centrifugal, Euler) are not modelled yet; give a yaw_rate_radps column of zeros or none"
+#: |yaw rate| above this is refused (a car's yaw rate stays below about 1 rad/s; 10 is a spin) [rad/s]
+MAX_YAW_RATE = 10.0
 
 
 class Pulse(NamedTuple):
@@ -83,7 +89,7 @@ class Pulse(NamedTuple):
     time_s: jnp.ndarray  # (n,) strictly increasing
     ax_mps2: jnp.ndarray  # (n,) forward acceleration of the vehicle; braking < 0
     ay_mps2: jnp.ndarray  # (n,) acceleration to the vehicle's right; right turn > 0
-    yaw_rate_radps: jnp.ndarray | None = None  # (n,) or None; non-zero yaw is refused for now
+    yaw_rate_radps: jnp.ndarray | None = None  # (n,) [rad/s] about J211 z (nose right > 0), or None: no yaw
 
 
 @dataclass(frozen=True)
@@ -150,7 +156,7 @@ class Scenario:
     elbow_jerk: ElbowJerkSpec | None = None
     source: str = "<memory>"
     #: a sampled pulse instead of ``pulse`` (a user's CSV; :func:`scenario_from_pulse`): (time_s, ax_mps2,
-    #: ay_mps2) tuples, J211, SI
+    #: ay_mps2[, yaw_rate_radps]) tuples, J211, SI
     samples: tuple | None = None
 
     @property
@@ -166,7 +172,7 @@ class Scenario:
         if self.pulse is not None:
             return self.pulse.onset_s if "ramp" in self.pulse.kind else self.pulse.sine_onset_s
         if self.samples is not None:
-            t, ax, ay = (np.asarray(x, float) for x in self.samples)
+            t, ax, ay = (np.asarray(x, float) for x in self.samples[:3])
             a, thr = np.hypot(ax, ay), ONSET_G * G
             over = np.flatnonzero(a >= thr)
             if not over.size:
@@ -416,9 +422,12 @@ def pulse_from_scenario(spec: Scenario, dt: float | None = None, duration: float
     if spec.pulse is not None:
         ax, ay = _pulse_values(spec.pulse, t)
     elif spec.samples is not None:  # a sampled pulse: linear interpolation, zero before its first sample
-        ts, axs, ays = (np.asarray(x, float) for x in spec.samples)
+        ts, axs, ays = (np.asarray(x, float) for x in spec.samples[:3])
         ax = np.interp(t, ts, axs, left=0.0)
         ay = np.interp(t, ts, ays, left=0.0)
+        if len(spec.samples) > 3:  # a yaw rate: zero before the first sample, like the accelerations
+            yaw = np.interp(t, ts, np.asarray(spec.samples[3], float), left=0.0)
+            return Pulse(jnp.asarray(t), jnp.asarray(ax), jnp.asarray(ay), jnp.asarray(yaw))
     else:
         ax = ay = np.zeros_like(t)
     return Pulse(jnp.asarray(t), jnp.asarray(ax), jnp.asarray(ay), None)
@@ -428,9 +437,8 @@ def read_pulse_csv(path: str | Path) -> Pulse:
     """Read a user pulse: columns ``time_s, ax_mps2, ay_mps2`` (+ optional ``yaw_rate_radps``), J211 frame, SI.
 
     Lines starting with ``#`` are comments. Errors name the file, the line and the value: missing
-    columns, non-numeric or non-finite values, |a| ≥ 50 g, time not strictly increasing, fewer than 2
-    rows, and a yaw-rate column that is not all zero (not modelled yet). A yaw column of zeros is accepted
-    and dropped (``yaw_rate_radps`` = None).
+    columns, non-numeric or non-finite values, |a| ≥ 50 g, |yaw rate| ≥ 10 rad/s, time not strictly
+    increasing, fewer than 2 rows. A yaw column of zeros is dropped (``yaw_rate_radps`` = None).
     """
     path = Path(path)
     if not path.is_file():
@@ -450,8 +458,9 @@ def read_pulse_csv(path: str | Path) -> Pulse:
             if c in ("ax_mps2", "ay_mps2") and abs(x) >= limit:
                 raise InputError(f"{path}:{lineno}: {c}={raw!r} m/s^2 is out of range (|a| < {MAX_ACCEL_G:g} g "
                                  f"= {limit:g} m/s^2)")
-            if c == "yaw_rate_radps" and x != 0:
-                raise InputError(f"{path}:{lineno}: yaw_rate_radps={raw!r}: {_YAW_MSG}")
+            if c == "yaw_rate_radps" and abs(x) >= MAX_YAW_RATE:
+                raise InputError(f"{path}:{lineno}: yaw_rate_radps={raw!r} is out of range (|r| < {MAX_YAW_RATE:g} "
+                                 "rad/s)")
             out[c].append(x)
         t = out["time_s"][-1]
         if prev_t is not None and t <= prev_t:
@@ -460,7 +469,10 @@ def read_pulse_csv(path: str | Path) -> Pulse:
         prev_t, prev_line = t, lineno
     if len(out["time_s"]) < 2:
         raise InputError(f"{path}: {len(out['time_s'])} data row(s); a pulse needs at least 2")
-    return Pulse(*(np.array(out[c], dtype=float) for c in required), None)  # float64 whatever JAX's default
+    yaw = np.array(out["yaw_rate_radps"], dtype=float) if "yaw_rate_radps" in out else None
+    if yaw is not None and not np.any(yaw != 0):
+        yaw = None
+    return Pulse(*(np.array(out[c], dtype=float) for c in required), yaw)  # float64 whatever JAX's default
 
 
 def scenario_from_pulse(pulse: Pulse, *, name: str = "pulse", base: str = "braking", source: str = "<memory>") -> Scenario:
@@ -468,7 +480,6 @@ def scenario_from_pulse(pulse: Pulse, *, name: str = "pulse", base: str = "braki
     the pulse's last sample; before its first sample the vehicle does not accelerate. Step, settling
     time and pre-tensioner settings come from the shipped scenario ``base`` (its pre-tensioner fires
     ``lead_s`` before the pulse's :attr:`Scenario.onset_s`)."""
-    _check_no_yaw(pulse)
     ref = load_scenario(base)
     t = np.asarray(pulse.time_s, float)
     duration = float(t[-1])
@@ -479,7 +490,8 @@ def scenario_from_pulse(pulse: Pulse, *, name: str = "pulse", base: str = "braki
     if early.size:
         raise InputError(f"{source}: acceleration at time_s={float(t[early[0]])!r} s, before t = 0 (the load's onset, where "
                          "the record starts after the settling phase); shift the pulse's time axis")
-    samples = tuple(tuple(float(v) for v in np.asarray(x, float)) for x in pulse[:3])
+    cols = pulse[:3] if pulse.yaw_rate_radps is None else pulse[:4]
+    samples = tuple(tuple(float(v) for v in np.asarray(x, float)) for x in cols)
     return Scenario(name=name, kind="vehicle", duration_s=duration, dt_s=ref.dt_s, settle_s=ref.settle_s,
                   description=f"vehicle pulse from {source}", pulse=None, pretension=ref.pretension,
                   samples=samples, source=source)
@@ -492,27 +504,44 @@ def j211_to_model(v):
     return v * jnp.array([1.0, -1.0, -1.0], dtype=v.dtype)
 
 
-def _check_no_yaw(pulse: Pulse) -> None:
-    if pulse.yaw_rate_radps is None:
-        return
-    try:
-        yaw = np.asarray(pulse.yaw_rate_radps)
-    except jax.errors.TracerArrayConversionError:  # traced: the values cannot be checked here
-        raise InputError(f"{_YAW_MSG} (pass yaw_rate_radps=None)") from None
-    if np.any(yaw != 0):
-        raise InputError(_YAW_MSG)
-
-
 def inertial_acceleration(pulse: Pulse, t):
     """The inertial field on the occupant, −a_vehicle(t), in the **model frame** (x fwd, y left, z up) [m/s²].
 
     Shape ``t.shape + (3,)``; linear interpolation of the sampled pulse (``jnp.interp``), held at the end
     values outside its time range. Jit-safe in ``t`` and in the pulse's arrays. Braking (ax < 0) gives
-    +x (forward); a right turn (ay > 0) gives +y (to the left, outwards). Yaw-rate terms are refused.
+    +x (forward); a right turn (ay > 0) gives +y (to the left, outwards). The yaw rate's terms depend on
+    each body's position and velocity: :func:`yaw_acceleration`.
     """
-    _check_no_yaw(pulse)
     t = jnp.asarray(t)
     ax = jnp.interp(t, pulse.time_s, pulse.ax_mps2)
     ay = jnp.interp(t, pulse.time_s, pulse.ay_mps2)
     f_j211 = jnp.stack([-ax, -ay, jnp.zeros_like(ax)], axis=-1)
     return j211_to_model(f_j211)
+
+
+def yaw_rate(pulse: Pulse, t):
+    """(ω_z, ω̇_z) of the vehicle frame in the **model frame** (z up) at ``t`` [rad/s, rad/s²]: the
+    J211 yaw rate r interpolated linearly, ω_z = −r, ω̇_z the slope of the segment holding ``t`` (0
+    outside the samples). (0, 0) for a pulse without yaw."""
+    t = jnp.asarray(t)
+    if pulse.yaw_rate_radps is None:
+        z = jnp.zeros_like(t, dtype=jnp.result_type(t, float))
+        return z, z
+    ts, r = jnp.asarray(pulse.time_s), jnp.asarray(pulse.yaw_rate_radps)
+    w = -jnp.interp(t, ts, r)
+    slope = -jnp.diff(r) / jnp.diff(ts)
+    k = jnp.clip(jnp.searchsorted(ts, t, side="right") - 1, 0, ts.size - 2)
+    inside = (t >= ts[0]) & (t < ts[-1])
+    return w, jnp.where(inside, slope[k], 0.0)
+
+
+def yaw_acceleration(pulse: Pulse, t, pos, vel):
+    """The rotating vehicle frame's fictitious accelerations on points at ``pos`` moving with ``vel``
+    (model frame, (..., 3) [m, m/s]): centrifugal −ω×(ω×p) = ω²(p_x, p_y, 0), Euler −ω̇×p =
+    ω̇(p_y, −p_x, 0) and Coriolis −2ω×v = 2ω(v_y, −v_x, 0), with ω = (0, 0, ω_z) from :func:`yaw_rate`."""
+    w, wd = yaw_rate(pulse, t)
+    px, py = pos[..., 0], pos[..., 1]
+    vx, vy = vel[..., 0], vel[..., 1]
+    ax = w * w * px + wd * py + 2 * w * vy
+    ay = w * w * py - wd * px - 2 * w * vx
+    return jnp.stack([ax, ay, jnp.zeros_like(ax)], axis=-1)
