@@ -285,23 +285,9 @@ def write_responses(path, responses: Mapping, *, comments: Iterable[str] = ()) -
                 w.writerow((s, c, tr, f"{ti:.6f}", f"{yi * 1e3:.3f}"))
 
 
-def read_webplotdigitizer(path, mapping: Mapping, *, x_unit: str = "ms", y_unit: str = "mm",
-                          sort: bool = True, ignore_unmapped: bool = False) -> ResponseSet:
-    """Read a WebPlotDigitizer "export all datasets" CSV.
-
-    Layout: row 1 holds the dataset names, each spanning two columns (name, empty); row 2 holds
-    ``X,Y`` under each; then the points, shorter datasets padded with empty cells. ``mapping``
-    maps dataset name -> (subject, condition, trial). ``x_unit`` (s, ms) and ``y_unit`` (m, cm, mm)
-    say what the figure's axes were in; y must be the hand displacement with downward negative.
-    ``sort``: order each dataset's points by X (manual clicking order is arbitrary); with
-    ``sort=False`` the file order must already be increasing. A dataset in the file but not in
-    ``mapping`` is an error unless ``ignore_unmapped``; a mapped name missing from the file always is.
-    """
-    if x_unit not in TIME_UNITS:
-        raise InputError(f"x_unit={x_unit!r}; valid: {', '.join(TIME_UNITS)}")
-    if y_unit not in LENGTH_UNITS:
-        raise InputError(f"y_unit={y_unit!r}; valid: {', '.join(LENGTH_UNITS)}")
-    sx, sy = TIME_UNITS[x_unit], LENGTH_UNITS[y_unit]
+def read_wpd_datasets(path, names, *, sort: bool = True, ignore_unmapped: bool = False) -> dict:
+    """The datasets ``names`` of a WebPlotDigitizer "export all datasets" CSV as ``{name: (x, y,
+    line numbers)}`` in the file's own units (layout and rules: :func:`read_webplotdigitizer`)."""
     path, lines = _open(path)
     rows = list(csv.reader(lines))
     if len(rows) < 3:
@@ -320,15 +306,15 @@ def read_webplotdigitizer(path, mapping: Mapping, *, x_unit: str = "ms", y_unit:
         columns[name] = j
     if not columns:
         raise InputError(f"{path}:1: no dataset names in the first row")
-    missing = [n for n in mapping if n not in columns]
+    missing = [n for n in names if n not in columns]
     if missing:
         raise InputError(f"{path}: dataset(s) {', '.join(map(repr, missing))} not in the file (have {', '.join(columns)})")
-    unmapped = [n for n in columns if n not in mapping]
+    unmapped = [n for n in columns if n not in names]
     if unmapped and not ignore_unmapped:
         raise InputError(f"{path}: dataset(s) {', '.join(map(repr, unmapped))} have no mapping "
                          "(map them or pass ignore_unmapped=True)")
-    traces = {}
-    for name, key in mapping.items():
+    out = {}
+    for name in names:
         j = columns[name]
         t, y, ln = [], [], []
         for lineno, row in enumerate(rows[2:], start=3):
@@ -339,8 +325,8 @@ def read_webplotdigitizer(path, mapping: Mapping, *, x_unit: str = "ms", y_unit:
             if not cx or not cy:
                 raise InputError(f"{path}:{lineno}: dataset {name!r} has an X without a Y or a Y without an X")
             try:
-                t.append(float(cx) * sx)
-                y.append(float(cy) * sy)
+                t.append(float(cx))
+                y.append(float(cy))
             except ValueError:
                 raise InputError(f"{path}:{lineno}: dataset {name!r}: not a number: {cx!r}, {cy!r}") from None
             ln.append(lineno)
@@ -350,6 +336,32 @@ def read_webplotdigitizer(path, mapping: Mapping, *, x_unit: str = "ms", y_unit:
             t, y, ln = t[order], y[order], ln[order]
         if t.size < 2:
             raise InputError(f"{path}: dataset {name!r} has {t.size} point(s), need at least 2")
+        out[name] = (t, y, ln)
+    return out
+
+
+def read_webplotdigitizer(path, mapping: Mapping, *, x_unit: str = "ms", y_unit: str = "mm",
+                          sort: bool = True, ignore_unmapped: bool = False) -> ResponseSet:
+    """Read a WebPlotDigitizer "export all datasets" CSV.
+
+    Layout: row 1 holds the dataset names, each spanning two columns (name, empty); row 2 holds
+    ``X,Y`` under each; then the points, shorter datasets padded with empty cells. ``mapping``
+    maps dataset name -> (subject, condition, trial). ``x_unit`` (s, ms) and ``y_unit`` (m, cm, mm)
+    say what the figure's axes were in; y must be the hand displacement with downward negative.
+    ``sort``: order each dataset's points by X (manual clicking order is arbitrary); with
+    ``sort=False`` the file order must already be increasing. A dataset in the file but not in
+    ``mapping`` is an error unless ``ignore_unmapped``; a mapped name missing from the file always is.
+    """
+    if x_unit not in TIME_UNITS:
+        raise InputError(f"x_unit={x_unit!r}; valid: {', '.join(TIME_UNITS)}")
+    if y_unit not in LENGTH_UNITS:
+        raise InputError(f"y_unit={y_unit!r}; valid: {', '.join(LENGTH_UNITS)}")
+    sx, sy = TIME_UNITS[x_unit], LENGTH_UNITS[y_unit]
+    data = read_wpd_datasets(path, list(mapping), sort=sort, ignore_unmapped=ignore_unmapped)
+    traces = {}
+    for name, key in mapping.items():
+        t, y, ln = data[name]
+        t, y = t * sx, y * sy
         _check_trace(str(path), t, y, list(ln), f" (dataset {name!r})")
         k = trial_key(key, f"mapping[{name!r}]")
         if k in traces:

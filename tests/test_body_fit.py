@@ -90,6 +90,7 @@ def test_trace_file_errors(tmp_path, text, match):
     (["--weights", "t1_x=2", "--channels", "head_x"], "--weights t1_x: not one of the --channels"),
     (["--duration-s", "0.01"], "--duration-s 0.01"),
     (["--data", "missing.csv"], "missing.csv"),
+    (["--wpd-mapping", "m.csv"], "--wpd-mapping needs --data"),
 ])
 def test_fit_command_bad_input_is_one_line(argv, needle, tmp_path, capsys):
     from jaxelbow.cli import main
@@ -106,3 +107,32 @@ def test_channels_are_documented():
     text = (Path(__file__).resolve().parent.parent / "docs" / "channels.md").read_text()
     for ch in BODY_CHANNELS:
         assert f"`{ch}" in text, ch
+
+
+def test_webplotdigitizer_body_traces(tmp_path):
+    """A WebPlotDigitizer export of digitised corridor means (two datasets clicked out of order),
+    mapped to conditions and channels with their axis units, reads like the tidy format."""
+    from jaxelbow.body.data import read_body_webplotdigitizer
+
+    export = tmp_path / "wpd.csv"
+    export.write_text("head fwd,,head flex,\nX,Y,X,Y\n0,0,0,0\n200,40,150,5\n100,10,300,20\n300,90,,\n")
+    mapping = tmp_path / "map.csv"
+    mapping.write_text("dataset,condition,channel,x_unit,y_unit\nhead fwd,relaxed_unaware,head_x,ms,mm\n"
+                       "head flex,relaxed_unaware,head_pitch,ms,deg\n")
+    tr = read_body_webplotdigitizer(export, mapping)["relaxed_unaware"]
+    np.testing.assert_allclose(tr["head_x"][0], [0, 0.1, 0.2, 0.3])  # sorted by time, in s
+    np.testing.assert_allclose(tr["head_x"][1], [0, 0.010, 0.040, 0.090])  # m
+    np.testing.assert_allclose(tr["head_pitch"][1], np.radians([0, 5, 20]))
+    ref = reference_from_traces("relaxed_unaware", tr, BodyProtocol())
+    assert set(ref.channel_names) == {"head_x", "head_pitch"}
+    for text, msg in (("dataset,condition,channel,x_unit,y_unit\nhead fwd,relaxed_unaware,neck_x,ms,mm\n",
+                       "unknown channel 'neck_x'"),
+                      ("dataset,condition,channel,x_unit,y_unit\nhead fwd,relaxed_unaware,head_x,min,mm\n",
+                       "x_unit 'min'"),
+                      ("dataset,condition,channel,x_unit,y_unit\nhead fwd,relaxed_unaware,head_x,ms,deg\n",
+                       "y_unit 'deg' for head_x"),
+                      ("dataset,condition,channel,x_unit,y_unit\nhead fwd,relaxed_unaware,head_x,ms,mm\n",
+                       "'head flex' have no mapping")):
+        mapping.write_text(text)
+        with pytest.raises(InputError, match=msg):
+            read_body_webplotdigitizer(export, mapping)

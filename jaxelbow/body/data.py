@@ -31,7 +31,8 @@ import numpy as np
 from .._io import finite_number, read_csv_table
 from ..errors import InputError
 
-__all__ = ["CHANNEL_UNITS", "read_body_traces", "write_body_traces", "synthetic_body_traces", "COLUMNS"]
+__all__ = ["CHANNEL_UNITS", "read_body_traces", "write_body_traces", "synthetic_body_traces", "COLUMNS",
+           "read_body_webplotdigitizer", "WPD_MAPPING_COLUMNS"]
 
 COLUMNS = ("condition", "channel", "unit", "time_s", "value")
 
@@ -76,6 +77,59 @@ def read_body_traces(path) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]
             out[cond][ch] = (a[:, 0], a[:, 1])
     if not out:
         raise InputError(f"{path}: no data rows")
+    return out
+
+
+#: The columns of a WebPlotDigitizer mapping for body traces (:func:`read_body_webplotdigitizer`).
+WPD_MAPPING_COLUMNS = ("dataset", "condition", "channel", "x_unit", "y_unit")
+_TIME_TO_S = {"s": 1.0, "ms": 1e-3}
+
+
+def read_body_webplotdigitizer(path, mapping_csv) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """Body test traces (as :func:`read_body_traces`) from a WebPlotDigitizer "export all datasets"
+    CSV, for a user who digitised published volunteer corridors (their mean curves). The mapping CSV
+    has columns ``dataset,condition,channel,x_unit,y_unit``: which dataset of the export is which
+    condition and channel, the figure's time axis unit (``s`` or ``ms``, time from the load onset)
+    and its value unit (``m``/``mm`` for displacements, ``rad``/``deg`` for angles, ``N``). Every
+    dataset of the export must be mapped; points are sorted by time. Errors name the file and line."""
+    from ..dataset import read_wpd_datasets
+
+    mpath = Path(mapping_csv)
+    if not mpath.is_file():
+        raise InputError(f"WebPlotDigitizer mapping not found: {mpath}")
+    header, rows = read_csv_table(mpath, WPD_MAPPING_COLUMNS, empty="no mapping rows",
+                                  hint="; need " + ",".join(WPD_MAPPING_COLUMNS))
+    idx = {c: header.index(c) for c in WPD_MAPPING_COLUMNS}
+    spec = {}
+    for lineno, cells in rows:
+        get = {c: (cells[i].strip() if i < len(cells) else "") for c, i in idx.items()}
+        where = f"{mpath}:{lineno}"
+        if not get["dataset"] or not get["condition"]:
+            raise InputError(f"{where}: empty dataset or condition")
+        ch = get["channel"]
+        if ch not in CHANNEL_UNITS:
+            raise InputError(f"{where}: unknown channel {ch!r}; valid: {', '.join(CHANNEL_UNITS)}")
+        if get["x_unit"] not in _TIME_TO_S:
+            raise InputError(f"{where}: x_unit {get['x_unit']!r}; valid: {', '.join(_TIME_TO_S)}")
+        si = CHANNEL_UNITS[ch]
+        if get["y_unit"] not in _TO_SI[si]:
+            raise InputError(f"{where}: y_unit {get['y_unit']!r} for {ch}; valid: {', '.join(_TO_SI[si])}")
+        if get["dataset"] in spec:
+            raise InputError(f"{where}: dataset {get['dataset']!r} mapped twice")
+        if any(v[:2] == (get["condition"], ch) for v in spec.values()):
+            raise InputError(f"{where}: {get['condition']} {ch} already has a dataset")
+        spec[get["dataset"]] = (get["condition"], ch, _TIME_TO_S[get["x_unit"]], _TO_SI[si][get["y_unit"]])
+    data = read_wpd_datasets(path, list(spec))
+    out: dict = {}
+    for name, (cond, ch, sx, sy) in spec.items():
+        t, y, ln = data[name]
+        t = t * sx
+        if not np.all(np.diff(t) > 0):
+            k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+            raise InputError(f"{path}:{int(ln[k])}: dataset {name!r} has two points at time {t[k]:.6g} s")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
+            raise InputError(f"{path}: dataset {name!r} has a non-finite point")
+        out.setdefault(cond, {})[ch] = (t, y * sy)
     return out
 
 

@@ -73,7 +73,9 @@ def _register_fit(sub) -> None:
         "data are SYNTHETIC: the model's own response to known parameters (printed beside the fit), "
         "sampled at 30 frames/s with noise.")
     f.add_argument("--data", metavar="CSV", help="test traces: columns condition,channel,unit,time_s,value "
-                   "(docs/formats.md); default: a synthetic demonstration")
+                   "(docs/formats.md), or a WebPlotDigitizer export with --wpd-mapping; default: a synthetic demonstration")
+    f.add_argument("--wpd-mapping", metavar="CSV", help="--data is a WebPlotDigitizer 'export all datasets' CSV; this "
+                   "file says which dataset is which: columns dataset,condition,channel,x_unit,y_unit")
     f.add_argument("--condition", default="relaxed_unaware", help="body condition(s), comma-separated "
                    "(relaxed_unaware, relaxed_aware, braced_unaware, braced_aware; default relaxed_unaware)")
     f.add_argument("--free", default=None, help="parameters to fit, comma-separated "
@@ -124,6 +126,8 @@ def run_fit(args) -> int:
     from ..body.controller import BODY_CONDITIONS
     from ..body.model import BODY, BODY_CHANNELS
 
+    if args.wpd_mapping is not None and args.data is None:
+        raise InputError("--wpd-mapping needs --data (the WebPlotDigitizer export it maps)")
     conditions = _names(args.condition, BODY_CONDITIONS, "condition")
     channels = _names(args.channels, BODY_CHANNELS, "channel")
     free = _names(args.free or ",".join(BODY.default_free), BODY.fit_params, "parameter")
@@ -158,6 +162,11 @@ def run_fit(args) -> int:
         truth = {c: BODY.preset(c)._replace(**SYNTHETIC_TRUTH) for c in conditions}
         traces = synthetic_body_traces(truth, protocol, subject, channels=channels)
         source = "synthetic (the model's own response to known parameters, 30 frames/s, noise)"
+    elif args.wpd_mapping is not None:
+        from ..body.data import read_body_webplotdigitizer
+
+        traces = read_body_webplotdigitizer(args.data, args.wpd_mapping)
+        source = f"{args.data} (WebPlotDigitizer, mapping {args.wpd_mapping})"
     else:
         traces = read_body_traces(args.data)
         source = str(args.data)
