@@ -136,3 +136,8 @@ def test_webplotdigitizer_body_traces(tmp_path):
         mapping.write_text(text)
         with pytest.raises(InputError, match=msg):
             read_body_webplotdigitizer(export, mapping)
+    mapping.write_text("dataset,condition,channel,x_unit,y_unit\nhead fwd,relaxed_unaware,head_x,ms,mm\n"
+                       "head flex,relaxed_unaware,head_pitch,ms,deg\n")
+    export.write_text("head fwd,,head flex,\nX,Y,X,Y\n0,0,0,0\nnan,40,150,5\n100,10,300,20\n")
+    with pytest.raises(InputError, match="non-finite"):  # one line, not an IndexError
+        read_body_webplotdigitizer(export, mapping)

@@ -310,7 +310,27 @@ def test_a_yaw_pulse_reaches_the_bodies(tmp_path):
     f_yaw, _ = external_loads(with_yaw, *args)
     f_none, _ = external_loads(with_yaw._replace(pulse=pulse._replace(yaw_rate_radps=None)), *args)
     v_com = d.cvel[:, 3:] + np.cross(d.cvel[:, :3], d.xipos - d.subtree_com[1])
+    # that is each CoM's velocity: a finite difference of the CoM positions along qvel agrees
+    h = 1e-6
+    d2 = mujoco.MjData(m)
+    d2.qpos[:] = d.qpos
+    mujoco.mj_integratePos(m, d2.qpos, d.qvel, h)
+    mujoco.mj_kinematics(m, d2)
+    np.testing.assert_allclose(v_com[1:], (d2.xipos[1:] - d.xipos[1:]) / h, atol=1e-4)
     expect = np.asarray(m.body_mass)[:, None] * np.asarray(yaw_acceleration(pulse, 0.1, d.xipos, v_com))
     np.testing.assert_allclose(np.asarray(f_yaw - f_none)[:, :3], expect, atol=1e-9)
     assert np.abs(expect).max() > 0.1  # not a trivial comparison
     np.testing.assert_allclose(np.asarray(f_yaw - f_none)[:, 3:], 0, atol=1e-12)
+
+
+def test_a_yaw_rate_must_start_from_zero(tmp_path):
+    """Before a pulse's first sample the vehicle goes straight: a yaw rate that starts at r != 0
+    after t = 0 would be a step (an Euler spike), and one before t = 0 acts in the settling phase."""
+    from jaxelbow.body.scenario import scenario_from_pulse
+
+    late = read_pulse_csv(_csv(tmp_path, "time_s,ax_mps2,ay_mps2,yaw_rate_radps\n0.05,0,0,0.5\n1,0,0,0.5\n"))
+    with pytest.raises(InputError, match="yaw_rate_radps=0.5 at the first sample"):
+        scenario_from_pulse(late)
+    early = read_pulse_csv(_csv(tmp_path, "time_s,ax_mps2,ay_mps2,yaw_rate_radps\n-0.1,0,0,0.2\n1,0,0,0.5\n"))
+    with pytest.raises(InputError, match="acceleration or yaw at time_s=-0.1"):
+        scenario_from_pulse(early)

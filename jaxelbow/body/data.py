@@ -119,17 +119,15 @@ def read_body_webplotdigitizer(path, mapping_csv) -> dict[str, dict[str, tuple[n
         if any(v[:2] == (get["condition"], ch) for v in spec.values()):
             raise InputError(f"{where}: {get['condition']} {ch} already has a dataset")
         spec[get["dataset"]] = (get["condition"], ch, _TIME_TO_S[get["x_unit"]], _TO_SI[si][get["y_unit"]])
+    from ..dataset import _check_trace
+
     data = read_wpd_datasets(path, list(spec))
     out: dict = {}
     for name, (cond, ch, sx, sy) in spec.items():
         t, y, ln = data[name]
-        t = t * sx
-        if not np.all(np.diff(t) > 0):
-            k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
-            raise InputError(f"{path}:{int(ln[k])}: dataset {name!r} has two points at time {t[k]:.6g} s")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
-            raise InputError(f"{path}: dataset {name!r} has a non-finite point")
-        out.setdefault(cond, {})[ch] = (t, y * sy)
+        t, y = t * sx, y * sy
+        _check_trace(str(path), t, y, list(ln), f" (dataset {name!r})")  # finite, strictly increasing time
+        out.setdefault(cond, {})[ch] = (t, y)
     return out
 
 

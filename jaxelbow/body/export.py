@@ -50,7 +50,8 @@ def lsdyna_fragment(params, *, label: str = "", lcid0: int = 9100, jsid0: int = 
     from ..elbow.export import _wrap
 
     dofs = tuple(f"{j}_{a}" for j, axes in JOINTS.items() for a in axes)
-    pas = load_passive(order=dofs)
+    with jax.enable_x64(True):  # the table's numbers as written, not float32-rounded
+        pas = load_passive(order=dofs)
     k_scale, c_scale = float(params.stiffness_scale), float(params.damping_scale)
     lines = [
         "$ jaxelbow whole-body occupant: passive joints and controller constants for LS-DYNA",

@@ -19,8 +19,11 @@ Frames and signs
   and Coriolis −2ω×v accelerations. ``ax``/``ay`` are then the acceleration of the vehicle frame's
   origin, the seat's H-point (where the occupant model's origin lies): a pulse measured elsewhere, at
   the vehicle's centre of gravity for instance, has to be moved there first
-  (a_H = a_CG + ω̇×r + ω×(ω×r), r from the CG to the H-point). The rate is interpolated linearly, ω̇ is
-  the slope of each segment, and both hold (ω̇ = 0) outside the samples.
+  (a_H = a_CG + ω̇×r + ω×(ω×r), r from the CG to the H-point). The rate is interpolated linearly and
+  ω̇ is the slope of each segment; before a user pulse's first sample the vehicle goes straight (rate
+  0: a pulse's yaw rate must start from 0), after its last the rate holds (ω̇ = 0). Forces only: the
+  rotating frame's torques about each segment's centre of mass (−I·ω̇ − ω×(I·ω)) are left out (below
+  about 1 N·m for ω̇ = 2.5 rad/s²).
 
 Scenario files (TOML, shipped in ``data/body/scenarios``; :func:`list_scenarios` names them)::
 
@@ -486,10 +489,16 @@ def scenario_from_pulse(pulse: Pulse, *, name: str = "pulse", base: str = "braki
     if not duration > ref.dt_s:
         raise InputError(f"{source}: the pulse ends at time_s={duration!r} s; it must run past t = 0 "
                          f"(more than one step, {ref.dt_s} s)")
-    early = np.flatnonzero((t < 0) & ((np.asarray(pulse.ax_mps2) != 0) | (np.asarray(pulse.ay_mps2) != 0)))
+    yaw = None if pulse.yaw_rate_radps is None else np.asarray(pulse.yaw_rate_radps, float)
+    moving = (np.asarray(pulse.ax_mps2) != 0) | (np.asarray(pulse.ay_mps2) != 0) | (False if yaw is None else yaw != 0)
+    early = np.flatnonzero((t < 0) & moving)
     if early.size:
-        raise InputError(f"{source}: acceleration at time_s={float(t[early[0]])!r} s, before t = 0 (the load's onset, where "
-                         "the record starts after the settling phase); shift the pulse's time axis")
+        raise InputError(f"{source}: acceleration or yaw at time_s={float(t[early[0]])!r} s, before t = 0 (the load's "
+                         "onset, where the record starts after the settling phase); shift the pulse's time axis")
+    if yaw is not None and yaw[0] != 0 and t[0] > -1e-12:
+        raise InputError(f"{source}: yaw_rate_radps={float(yaw[0])!r} at the first sample (time_s={float(t[0])!r}); the vehicle "
+                         "does not turn before its first sample, so a yaw rate must start from 0 (add a sample with 0 "
+                         "yaw rate at or before that time)")
     cols = pulse[:3] if pulse.yaw_rate_radps is None else pulse[:4]
     samples = tuple(tuple(float(v) for v in np.asarray(x, float)) for x in cols)
     return Scenario(name=name, kind="vehicle", duration_s=duration, dt_s=ref.dt_s, settle_s=ref.settle_s,

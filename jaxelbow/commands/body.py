@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from ..errors import InputError
 
@@ -36,7 +37,7 @@ def register(subparsers) -> None:
                    help=f"a shipped scenario: {', '.join(SCENARIOS)} (default braking)")
     s.add_argument("--pulse", metavar="CSV", help="a vehicle motion file instead of --scenario: columns time_s, "
                    "ax_mps2, ay_mps2 (SAE J211: x forward, y right; braking is negative ax_mps2), optional "
-                   "yaw_rate_radps (zeros only for now); the record runs from t = 0 to its last sample")
+                   "yaw_rate_radps (J211, nose right > 0; starting from 0); the record runs from t = 0 to its last sample")
     s.add_argument("--condition", default=None,
                    help="vehicle scenarios: relaxed | braced (default relaxed); elbow-jerk: "
                    "open_eye_tensed | closed_eye_tensed | open_eye_relaxed | closed_eye_relaxed (default open_eye_tensed)")
@@ -166,10 +167,10 @@ def run_fit(args) -> int:
         from ..body.data import read_body_webplotdigitizer
 
         traces = read_body_webplotdigitizer(args.data, args.wpd_mapping)
-        source = f"{args.data} (WebPlotDigitizer, mapping {args.wpd_mapping})"
+        source = f"{Path(args.data).resolve()} (WebPlotDigitizer, mapping {Path(args.wpd_mapping).resolve()})"
     else:
         traces = read_body_traces(args.data)
-        source = str(args.data)
+        source = str(Path(args.data).resolve())
     refs = {}
     for c in conditions:
         if c not in traces:

@@ -3,7 +3,8 @@
 ``--model elbow --format lsdyna``: an LS-DYNA keyword fragment (kN-mm-ms) of the elbow's passive
 element and controller constants (jaxelbow.elbow.export); ``--model elbow --format mjcf``: the
 elbow plant for C MuJoCo; ``--model body --format mjcf``: the whole-body occupant's MuJoCo model
-(segments, joints, sites, the seated posture as keyframe 0). The elbow's parameters are a
+(segments, joints, sites, the seated posture as keyframe 0); ``--model body --format lsdyna``: the
+14 joints' passive curves and the controller's group constants (jaxelbow.body.export). The elbow's parameters are a
 condition's preset, or with ``--fit fit.json`` that fit's values (and subject and protocol). Each file
 says at its top what jaxelbow adds at run time and the file does not hold.
 """
@@ -46,8 +47,10 @@ def register(subparsers) -> None:
     p.add_argument("--format", required=True, help=f"file format: {', '.join(FORMATS)}")
     p.add_argument("--out", required=True, metavar="FILE", help="output file (replaced atomically)")
     p.add_argument("--occupant", default="driver", help="body posture: driver | passenger (default driver)")
-    p.add_argument("--fit", metavar="FIT.json", help="elbow: take the parameters, subject and protocol of this fit")
-    p.add_argument("--condition", help="elbow: which condition's parameters (default open_eye_tensed)")
+    p.add_argument("--fit", metavar="FIT.json", help="elbow: the parameters, subject and protocol of this fit.json of "
+                   "`jaxelbow fit`; body (lsdyna): the fitted values of a `jaxelbow body fit` fit.json")
+    p.add_argument("--condition", help="which condition's parameters: elbow (default open_eye_tensed) or body "
+                   "(lsdyna; default relaxed_unaware)")
     add_body_subject_args(p)
     p.set_defaults(func=run)
 

@@ -164,7 +164,9 @@ def mjcf_plant(params, *, subject=AVERAGE_SUBJECT, protocol: Protocol = Protocol
     a.ctrllimited = False
     spec.compile()
     xml = spec.to_xml()
-    label = label.replace("--", "- -")  # "--" may not appear inside an XML comment
+    import re
+
+    label = re.sub("-(?=-)", "- ", label)  # "--" may not appear inside an XML comment
     header = f"""<!--
   jaxelbow active elbow: the plant only{(' (' + label + ')') if label else ''}. Written by jaxelbow export
   (model elbow, format mjcf). Subject H = {float(subject.height_m):.3f} m, forearm+hand

@@ -609,7 +609,9 @@ def _run_dask(client, todo, inputs, cfg, ref, ref_arrays, keep, iso, write, timi
         pid, count = res.pop("worker")
         workers[pid] = count
         if traces:
+            t0 = time.perf_counter()
             _score_host(res, [ch.condition], ref)
+            timings["score"] += time.perf_counter() - t0
             if iso:
                 res["iso"] = _iso_columns({k: v[0] for k, v in res["extra"].items()}, res["finite"][0],
                                           ref[ch.condition], meta["set_id"].size)
