@@ -87,7 +87,7 @@ def _responses(fit: dict, fit_path: Path, data):
         raise InputError(f"{'--data' if data is not None else 'data.source'} {src}: not found"
                          + ("" if data is not None else "; point --data at the responses"))
     args = SimpleNamespace(mapping=reader.get("mapping"), channel=reader.get("channel"),
-                           point=reader.get("point", "grip"), t0=reader.get("t0", 0.0) or 0.0, cfc=reader.get("cfc"))
+                           point=reader.get("point", "grip"), t0=reader.get("t0"), cfc=reader.get("cfc"))
     if reader.get("format", "csv") == "csv":
         args = SimpleNamespace()
     source, responses = load_responses(p, args, "--data")

@@ -235,7 +235,7 @@ def add_isomme_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--channel", metavar="CODE", help="the channel code to read (required when a test holds several)")
     g.add_argument("--point", default="grip", help="grip | wrist: the hand point the channel measures (default grip; "
                    "wrist data are scaled to the grip by the model's radius ratio)")
-    g.add_argument("--t0", type=float, default=0.0, metavar="S",
+    g.add_argument("--t0", type=float, default=None, metavar="S",
                    help="the cut's time on the channels' time axis [s] (default 0)")
     g.add_argument("--cfc", type=int, choices=(60, 180, 600, 1000), metavar="CLASS", help="CFC-filter the channels "
                    "first (SAE J211 class 60, 180, 600 or 1000); refused when the sampling rate is below 10 x CFC")
@@ -246,7 +246,7 @@ def refuse_isomme_options(args, path, what: str) -> None:
     given = [o for o, v in (("--mapping", getattr(args, "mapping", None)),
                             ("--channel", getattr(args, "channel", None)),
                             ("--cfc", getattr(args, "cfc", None)),
-                            ("--t0", getattr(args, "t0", 0.0) or None),
+                            ("--t0", getattr(args, "t0", None)),
                             ("--point", None if getattr(args, "point", "grip") == "grip" else args.point)) if v is not None]
     if given:
         raise InputError(f"{given[0]} applies to a folder of ISO-MME tests; {what} {path} is not one")
@@ -271,7 +271,7 @@ def load_responses(path, args, what: str = "--data"):
         scale = float(seg.grip / seg.forearm_length) if point == "wrist" else 1.0
         responses = isomme.responses_from_isomme(p, mapping=getattr(args, "mapping", None),
                                                  channel=getattr(args, "channel", None),
-                                                 t0=getattr(args, "t0", 0.0), cfc=getattr(args, "cfc", None),
+                                                 t0=getattr(args, "t0", None) or 0.0, cfc=getattr(args, "cfc", None),
                                                  scale=scale)
         return p, responses
     refuse_isomme_options(args, path, what)
@@ -289,7 +289,7 @@ def reader_options(src, args) -> dict:
     mapping = getattr(args, "mapping", None)
     out = {"format": "isomme", "mapping": None if mapping is None else str(Path(mapping).resolve()),
            "channel": getattr(args, "channel", None), "point": getattr(args, "point", "grip"),
-           "t0": getattr(args, "t0", 0.0), "cfc": getattr(args, "cfc", None)}
+           "t0": getattr(args, "t0", None) or 0.0, "cfc": getattr(args, "cfc", None)}
     if mapping is not None:  # a mapping outside the data folder is part of what was read
         from ..fit.report import file_sha256
 
