@@ -90,8 +90,10 @@ def arcgen_corridors(responses, *, grid_dt: float = 0.001, average_trials: bool 
         sides = {}
         for k in (1, 2):
             try:
-                avg, a, b, *_ = arcgen(sig, nResamplePoints=n_points, CorridorRes=resolution, nWarpCtrlPts=warp_points,
-                                       EllipseKFact=k, Diagnostics="off", resultsToFile=False)
+                with np.errstate(divide="ignore", invalid="ignore"):  # zero SD where every signal starts at 0
+                    avg, a, b, *_ = arcgen(sig, nResamplePoints=n_points, CorridorRes=resolution,
+                                           nWarpCtrlPts=warp_points, EllipseKFact=k, Diagnostics="off",
+                                           resultsToFile=False)
             except Exception as exc:  # ARCGen fails in many ways on too sparse a grid: say so in one line
                 msg = str(exc).splitlines()[0] if str(exc) else ""
                 raise InputError(f"ARCGen failed on {cond} ({type(exc).__name__}: {msg}); a larger resolution or "
