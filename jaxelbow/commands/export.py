@@ -93,6 +93,11 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _occupant_given(args) -> bool:
+    """Whether an occupant option differs from its default (they shape only the body's MJCF)."""
+    return args.occupant != "driver" or (args.height_m, args.body_mass_kg, args.sex) != (1.75, 75.0, "male")
+
+
 def _elbow(args) -> int:
     from .._io import atomic_write
     from ..elbow.anthropometry import AVERAGE_SUBJECT, Subject, validate_subject
@@ -100,7 +105,7 @@ def _elbow(args) -> int:
     from ..elbow.presets import CONDITIONS
     from ..elbow.protocol import Protocol
 
-    if args.occupant != "driver" or (args.height_m, args.body_mass_kg, args.sex) != (1.75, 75.0, "male"):
+    if _occupant_given(args):
         raise InputError("--occupant, --height-m, --body-mass-kg and --sex apply to --model body (the elbow takes "
                          "its subject from --fit, or the average subject of Table 1)")
     condition = args.condition or CONDITIONS[0]
@@ -138,7 +143,7 @@ def _body_lsdyna(args) -> int:
     from ..body.controller import body_preset
     from ..body.export import lsdyna_fragment
 
-    if args.occupant != "driver" or (args.height_m, args.body_mass_kg, args.sex) != (1.75, 75.0, "male"):
+    if _occupant_given(args):
         raise InputError("--occupant, --height-m, --body-mass-kg and --sex do not apply to the LS-DYNA fragment (it "
                          "holds the joints' passive elements and the controller's constants, not the segments)")
     condition = args.condition or "relaxed_unaware"
