@@ -63,9 +63,11 @@ def test_passive_occupant_moves_the_head_further(driver):
 
 
 def test_pretensioned_belt_shortens_head_and_t1_excursion_of_a_passenger():
+    # a shorter record and settling than BRAKING's (the peaks come before 400 ms; both belts settle alike)
+    short = dataclasses.replace(BRAKING, duration_s=0.6, settle_s=1.0)
     res = {}
     for belt in ("standard", "pretensioned"):
-        out = simulate(protocol=BodyProtocol(scenario=BRAKING, occupant="passenger", belt=belt))
+        out = simulate(protocol=BodyProtocol(scenario=short, occupant="passenger", belt=belt))
         res[belt] = summarize(out)
     std, pre = res["standard"], res["pretensioned"]
     assert pre["head_x_peak_mm"] < std["head_x_peak_mm"] and pre["t1_x_peak_mm"] < std["t1_x_peak_mm"]
