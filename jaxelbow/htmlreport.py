@@ -132,21 +132,14 @@ def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
     """(HTML text, the recomputed scores ``{condition: {"cora": {...}, "iso18571": {...}}}``)."""
     import jax
 
-    from .elbow.anthropometry import Subject, validate_subject
     from .elbow.model import ELBOW
-    from .elbow.protocol import Protocol
     from .reference import iso_score, references_from_responses, score
 
     fit_path = Path(fit_path)
-    from .fit.report import read_fit_json
+    from .fit.report import read_fit_json, replay_params, replay_setup
 
     fit = read_fit_json(fit_path)
-    try:
-        protocol = Protocol(**fit["protocol"])
-        subject = Subject(**{k: float(v) for k, v in fit["subject"].items()})
-    except (TypeError, ValueError, AttributeError) as exc:
-        raise InputError(f"--fit {fit_path}: protocol or subject block is malformed ({exc})") from None
-    validate_subject(subject)
+    subject, protocol = replay_setup(fit, fit_path)
     sweep_html = _sweep_section(sweep) if sweep is not None else ""  # a bad sweep file fails before any work
     source, responses, data_note = _responses(fit, fit_path, data)
     conds = list(fit["parameters"])
@@ -160,10 +153,7 @@ def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
     t = np.asarray(ELBOW.output_times(protocol), float)
     with jax.enable_x64(True):
         for c in conds:
-            try:
-                params = ELBOW.Params(**{k: float(v) for k, v in fit["parameters"][c].items()})
-            except (TypeError, ValueError, AttributeError) as exc:
-                raise InputError(f"--fit {fit_path}: parameters of {c} are malformed ({exc})") from None
+            params = replay_params(fit, c, fit_path)
             y = np.asarray(ELBOW.simulate_channels(params, subject, protocol)["hand_y"], dtype=float)
             if not np.all(np.isfinite(y)):
                 raise InputError(f"--fit {fit_path}: the simulation of {c} went non-finite")

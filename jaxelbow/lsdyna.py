@@ -17,7 +17,7 @@ import math
 from .errors import InputError
 
 __all__ = ["CONVERSIONS", "fmt10", "fmt20", "define_curve", "parameter", "joint_stiffness_generalized",
-           "parse_keywords", "CARD_WIDTHS"]
+           "parse_keywords", "CARD_WIDTHS", "conversion_comments", "damping_curve", "wrap_comments"]
 
 #: SI unit -> (kN-mm-ms unit, factor): value_kN_mm_ms = factor * value_SI
 CONVERSIONS = {
@@ -123,6 +123,46 @@ def joint_stiffness_generalized(jsid, pida, pidb, cida, cidb, *, lcid=(0, 0, 0),
         + "psabps".rjust(10),
         " " * 60,
     ]
+
+
+#: the conversions a joint fragment's header lists
+_HEADER_UNITS = ("N*m", "N*m/rad", "N*m*s/rad", "N*m/(rad*s)", "s")
+
+
+def conversion_comments() -> list[str]:
+    """The header comment of a fragment: the factor from each SI unit its numbers were converted from."""
+    lines = ["$ unit conversion from jaxelbow's SI values (value in this file = factor x SI):"]
+    for si in _HEADER_UNITS:
+        unit, factor = CONVERSIONS[si]
+        lines.append(f"$   {si:<14} -> {unit:<16} x {factor:g}")
+    return lines
+
+
+#: damping-curve abscissae [rad/ms] (±100 rad/s): the moment is linear on each side of 0
+_RATES = (-0.1, -0.001, 0.0, 0.001, 0.1)
+
+
+def damping_curve(lcid: int, c_ext: float, c_flex: float, title: str) -> list[str]:
+    """``*DEFINE_CURVE_TITLE`` of a direction-dependent damping moment [kN*mm] against rotation rate
+    [rad/ms]: ``c_ext`` below 0, ``c_flex`` above, both given in SI (N*m*s/rad)."""
+    import numpy as np
+
+    rate = np.asarray(_RATES)
+    c = np.where(rate < 0, c_ext, c_flex) * CONVERSIONS["N*m*s/rad"][1]
+    return define_curve(lcid, zip(rate, c * rate), title=title)
+
+
+def wrap_comments(lines) -> list[str]:
+    """Comment lines (``$ ...``) wrapped to 80 columns; cards are fixed format already."""
+    import textwrap
+
+    out = []
+    for line in lines:
+        if line.startswith("$ ") and len(line) > 80:
+            out += ["$ " + part for part in textwrap.wrap(line[2:], 78)]
+        else:
+            out.append(line)
+    return out
 
 
 def _split(line: str, widths) -> list[str]:

@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..lsdyna import CONVERSIONS, define_curve, joint_stiffness_generalized, parameter
+from ..lsdyna import (CONVERSIONS, conversion_comments, damping_curve, define_curve, joint_stiffness_generalized,
+                      parameter, wrap_comments)
 from .controller import GROUPS
 from .passive import JOINTS, load_passive, passive_moment
 
@@ -47,8 +48,6 @@ def lsdyna_fragment(params, *, label: str = "", lcid0: int = 9100, jsid0: int = 
     """The keyword text (module docstring) for ``params`` (:class:`~jaxelbow.body.controller.BodyParams`)."""
     import jax
 
-    from ..elbow.export import _wrap
-
     dofs = tuple(f"{j}_{a}" for j, axes in JOINTS.items() for a in axes)
     with jax.enable_x64(True):  # the table's numbers as written, not float32-rounded
         pas = load_passive(order=dofs)
@@ -56,11 +55,9 @@ def lsdyna_fragment(params, *, label: str = "", lcid0: int = 9100, jsid0: int = 
     lines = [
         "$ jaxelbow whole-body occupant: passive joints and controller constants for LS-DYNA",
         f"$ {label}" if label else "$",
-        "$ fixed format, kN-mm-ms-kg. Unit conversion from jaxelbow's SI values (value in this file = factor x SI):",
+        "$ fixed format, kN-mm-ms-kg.",
+        *conversion_comments(),
     ]
-    for si in ("N*m", "N*m/rad", "N*m*s/rad", "N*m/(rad*s)", "s"):
-        unit, factor = CONVERSIONS[si]
-        lines.append(f"$   {si:<14} -> {unit:<16} x {factor:g}")
     lines += [
         "$ Angles are ABSOLUTE joint angles (0 = anatomical neutral: upright, arms hanging, palms in); put zero "
         "relative rotation of each joint's CIDA/CIDB there. phi = flexion (ankle: dorsiflexion; neck, spine: "
@@ -98,10 +95,8 @@ def lsdyna_fragment(params, *, label: str = "", lcid0: int = 9100, jsid0: int = 
             Q = np.tile(q[:, None], (1, len(dofs)))
             m = -np.asarray(passive_moment(Q, np.zeros_like(Q), pas))[:, k] * k_scale  # resisting, N*m = kN*mm
             lines += define_curve(lcid0 + 2 * k, zip(q, m), title=f"jaxelbow {dof} passive moment [kN*mm] vs angle [rad]")
-            rate = np.array([-0.1, -0.001, 0.0, 0.001, 0.1])  # rad/ms
-            c = np.where(rate < 0, float(pas.c_ext[k]), float(pas.c_flex[k])) * c_scale * CONVERSIONS["N*m*s/rad"][1]
-            lines += define_curve(lcid0 + 2 * k + 1, zip(rate, c * rate),
-                                  title=f"jaxelbow {dof} damping moment [kN*mm] vs rate [rad/ms]")
+            lines += damping_curve(lcid0 + 2 * k + 1, float(pas.c_ext[k]) * c_scale, float(pas.c_flex[k]) * c_scale,
+                                   title=f"jaxelbow {dof} damping moment [kN*mm] vs rate [rad/ms]")
     k = 0
     for n, (joint, axes) in enumerate(JOINTS.items(), 1):
         lc = [0, 0, 0]
@@ -113,4 +108,4 @@ def lsdyna_fragment(params, *, label: str = "", lcid0: int = 9100, jsid0: int = 
         lines += joint_stiffness_generalized(jsid0 + n, f"&jp{n:02d}a", f"&jp{n:02d}b", f"&jc{n:02d}a",
                                              f"&jc{n:02d}b", lcid=tuple(lc), dlcid=tuple(dl))
     lines.append("*END")
-    return "\n".join(_wrap(lines)) + "\n"
+    return "\n".join(wrap_comments(lines)) + "\n"

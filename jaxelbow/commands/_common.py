@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["add_body_subject_args", "body_subject_from_args", "grid_decimals", "param_units_help", "protocol_units_help", "check_output_path", "check_output_dir", "check_figure_path", "parse_assignments", "add_subject_args", "subject_from_args", "add_protocol_args", "protocol_from_args", "add_isomme_args", "load_responses", "reader_options"]
+__all__ = ["add_body_subject_args", "body_subject_from_args", "grid_decimals", "param_units_help", "protocol_units_help", "check_output_path", "check_output_dir", "check_figure_path", "parse_assignments", "add_subject_args", "subject_from_args", "add_protocol_args", "protocol_from_args", "add_isomme_args", "refuse_isomme_options", "load_responses", "reader_options", "check_isomme_dir"]
 
 
 def parse_assignments(items: list[str] | None, what: str) -> dict[str, float | str]:
@@ -224,6 +224,25 @@ def check_output_dir(path, option: str = "--out", *, explicit: bool = True, inpu
         raise InputError(f"{option} {path} is a file, not a folder")
     _writable_from(p, option, path)
     _protected(p, option, explicit, inputs)
+    return p
+
+
+def check_isomme_dir(path, others=()):
+    """``--isomme DIR``: the test folder to (re)write, checked before any work; ``None`` if not given.
+    Only a test jaxelbow wrote is replaced (:func:`jaxelbow.isomme.check_replaceable`), and no other
+    output (``others``) may lie inside it."""
+    if path is None:
+        return None
+    from ..isomme import check_replaceable
+
+    p = Path(path).resolve()
+    if not p.name or p.name.startswith("."):
+        raise InputError(f"--isomme {path}: the folder name is the test name; give a plain name")
+    check_replaceable(p, "--isomme")
+    check_output_dir(str(p), "--isomme")
+    for opt, other in others:
+        if other is not None and Path(other).resolve().is_relative_to(p):
+            raise InputError(f"{opt} {other} lies inside --isomme {path}, which is written as a whole; put it elsewhere")
     return p
 
 

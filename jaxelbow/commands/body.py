@@ -284,9 +284,9 @@ def run(args: argparse.Namespace) -> int:
 
     check_output_path(args.out, "--out")
     check_figure_path(args.plot)
-    from .simulate import _check_isomme_dir
+    from ._common import check_isomme_dir
 
-    iso_dir = _check_isomme_dir(args.isomme, (("--out", args.out), ("--plot", args.plot)))
+    iso_dir = check_isomme_dir(args.isomme, (("--out", args.out), ("--plot", args.plot)))
     if args.pulse is not None and args.scenario is not None:
         raise InputError(f"--pulse {args.pulse!r} and --scenario {args.scenario!r}: give one of them")
     scenario = args.scenario or "braking"

@@ -43,17 +43,12 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import InputError
-
-    from ..dataset import condition_corridors, find_responses, is_synthetic, write_corridors
-
-    from ._common import check_figure_path, check_output_path
-
-    from ._common import load_responses
-
     from pathlib import Path
 
+    from ..dataset import condition_corridors, find_responses, is_synthetic, write_corridors
+    from ..errors import InputError
     from ..isomme import is_isomme
+    from ._common import check_figure_path, check_output_path, load_responses
 
     iso = is_isomme(args.data)
     src = Path(args.data) if iso else find_responses(args.data)

@@ -100,7 +100,7 @@ def _occupant_given(args) -> bool:
 
 def _elbow(args) -> int:
     from .._io import atomic_write
-    from ..elbow.anthropometry import AVERAGE_SUBJECT, Subject, validate_subject
+    from ..elbow.anthropometry import AVERAGE_SUBJECT
     from ..elbow.model import ELBOW
     from ..elbow.presets import CONDITIONS
     from ..elbow.protocol import Protocol
@@ -112,18 +112,11 @@ def _elbow(args) -> int:
     ELBOW.preset(condition)  # an unknown name: one line
     subject, protocol = AVERAGE_SUBJECT, Protocol()
     if args.fit is not None:
-        from ..fit.report import read_fit_json
+        from ..fit.report import read_fit_json, replay_params, replay_setup
 
         fit = read_fit_json(args.fit)
-        if condition not in fit["parameters"]:
-            raise InputError(f"--condition {condition!r} is not in {args.fit} (has {', '.join(fit['parameters'])})")
-        try:
-            params = ELBOW.Params(**{k: float(v) for k, v in fit["parameters"][condition].items()})
-            subject = Subject(**{k: float(v) for k, v in fit["subject"].items()})
-            protocol = Protocol(**fit["protocol"])
-        except (TypeError, ValueError, AttributeError) as exc:
-            raise InputError(f"--fit {args.fit}: malformed parameters, subject or protocol ({exc})") from None
-        validate_subject(subject)
+        params = replay_params(fit, condition, args.fit)
+        subject, protocol = replay_setup(fit, args.fit)
         label = f"fit {args.fit}, {condition}"
     else:
         params = ELBOW.preset(condition)

@@ -7,7 +7,7 @@ import json
 import sys
 
 from ..errors import InputError
-from ._common import (add_protocol_args, add_subject_args, check_figure_path, check_output_dir, check_output_path,
+from ._common import (add_protocol_args, add_subject_args, check_figure_path, check_isomme_dir, check_output_path,
                       grid_decimals, param_units_help, parse_assignments, protocol_from_args, subject_from_args)
 
 ORDER = 10
@@ -88,27 +88,6 @@ def plot_trajectory(path, traj, title: str) -> None:
     plt.close(fig)
 
 
-def _check_isomme_dir(path, others=()):
-    """``--isomme DIR``: the test folder to (re)write, checked before any work; ``None`` if not given.
-    Only a test jaxelbow wrote is replaced (:func:`jaxelbow.isomme.check_replaceable`), and no other
-    output (``others``) may lie inside it."""
-    if path is None:
-        return None
-    from pathlib import Path
-
-    from ..isomme import check_replaceable
-
-    p = Path(path).resolve()
-    if not p.name or p.name.startswith("."):
-        raise InputError(f"--isomme {path}: the folder name is the test name; give a plain name")
-    check_replaceable(p, "--isomme")
-    check_output_dir(str(p), "--isomme")
-    for opt, other in others:
-        if other is not None and Path(other).resolve().is_relative_to(p):
-            raise InputError(f"{opt} {other} lies inside --isomme {path}, which is written as a whole; put it elsewhere")
-    return p
-
-
 def run(args: argparse.Namespace) -> int:
     import jax
 
@@ -123,7 +102,7 @@ def _run(args: argparse.Namespace) -> int:
 
     check_output_path(args.out, "--out")  # outputs first: nothing runs if a result could not be written
     check_figure_path(args.plot)
-    iso_dir = _check_isomme_dir(args.isomme, (("--out", args.out), ("--plot", args.plot)))
+    iso_dir = check_isomme_dir(args.isomme, (("--out", args.out), ("--plot", args.plot)))
     subject = subject_from_args(args)
     protocol = protocol_from_args(args)
     overrides = parse_assignments(args.set, "--set")

@@ -25,7 +25,8 @@ import math
 import numpy as np
 
 from ..errors import InputError
-from ..lsdyna import CONVERSIONS, define_curve, joint_stiffness_generalized, parameter
+from ..lsdyna import (CONVERSIONS, conversion_comments, damping_curve, define_curve, joint_stiffness_generalized,
+                      parameter, wrap_comments)
 from .anthropometry import AVERAGE_SUBJECT, arm_segments
 from .dynamics import build_plant
 from .protocol import Protocol
@@ -64,11 +65,8 @@ def lsdyna_fragment(params, *, subject=AVERAGE_SUBJECT, protocol: Protocol = Pro
         f"$ {label}" if label else "$",
         f"$ subject H = {float(subject.height_m):.3f} m, forearm+hand {float(subject.forearm_hand_kg):.3f} kg; "
         f"{protocol.static_mass:g} kg held",
-        "$ unit conversion from jaxelbow's SI values (value in this file = factor x SI):",
+        *conversion_comments(),
     ]
-    for si, (unit, factor) in CONVERSIONS.items():
-        if si in ("N*m", "N*m/rad", "N*m*s/rad", "N*m/(rad*s)", "s"):
-            lines.append(f"$   {si:<14} -> {unit:<16} x {factor:g}")
     lines += [
         "$ sign: positive phi = elbow flexion (hand up); orient CIDA/CIDB so their phi axis",
         "$ is the flexion axis. Curve 9001: resisting moment vs rotation [rad];",
@@ -88,29 +86,14 @@ def lsdyna_fragment(params, *, subject=AVERAGE_SUBJECT, protocol: Protocol = Pro
         lines.append(f"$ {name}: {what} [{CONVERSIONS[unit][0]}]")
         lines.append(parameter("R", name, _conv(p[field], unit)))
     ang = np.linspace(-math.pi, math.pi, 5)
-    rate = np.array([-0.1, -0.001, 0.0, 0.001, 0.1])  # rad/ms (±100 rad/s); linear in each direction
-    c = np.where(rate < 0, _conv(p["c_ext"], "N*m*s/rad"), _conv(p["c_flex"], "N*m*s/rad"))
     lines += define_curve(lcid_moment, zip(ang, _conv(p["k"], "N*m/rad") * ang),
                           title="jaxelbow elbow passive moment [kN*mm] vs rotation [rad]")
-    lines += define_curve(lcid_damping, zip(rate, c * rate),
-                          title="jaxelbow elbow damping moment [kN*mm] vs rate [rad/ms]")
+    lines += damping_curve(lcid_damping, p["c_ext"], p["c_flex"],
+                           title="jaxelbow elbow damping moment [kN*mm] vs rate [rad/ms]")
     lines += joint_stiffness_generalized(jsid, "&jxpida", "&jxpidb", "&jxcida", "&jxcidb",
                                          lcid=(lcid_moment, 0, 0), dlcid=(lcid_damping, 0, 0))
     lines.append("*END")
-    return "\n".join(_wrap(lines)) + "\n"
-
-
-def _wrap(lines):
-    """Comment lines (``$ ...``) wrapped to 80 columns; cards are fixed format already."""
-    import textwrap
-
-    out = []
-    for line in lines:
-        if line.startswith("$ ") and len(line) > 80:
-            out += ["$ " + part for part in textwrap.wrap(line[2:], 78)]
-        else:
-            out.append(line)
-    return out
+    return "\n".join(wrap_comments(lines)) + "\n"
 
 
 def _check_exportable(params) -> None:

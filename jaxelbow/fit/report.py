@@ -15,7 +15,7 @@ from ..elbow.presets import CONDITIONS, PAPER_CORA
 from .optimize import FitResult
 
 __all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warnings", "BOUND_FRACTION",
-           "SCHEMA_VERSION", "MIN_REPLAY_SCHEMA", "read_fit_json", "provenance", "file_sha256", "read_truth", "json_safe"]
+           "SCHEMA_VERSION", "MIN_REPLAY_SCHEMA", "read_fit_json", "replay_setup", "replay_params", "provenance", "file_sha256", "read_truth", "json_safe"]
 
 #: fit.json layout version (docs/formats.md); 2 added intervals, provenance and the truth block; 3 the
 #: truth block's "kind" (pid | muscle) and the muscle generator's neural control; 4 the "protocol" and
@@ -447,3 +447,30 @@ def read_fit_json(path, option: str = "--fit") -> dict:
         if key not in fit:
             raise InputError(f"{option} {path}: missing key {key!r}")
     return fit
+
+
+def replay_setup(fit: dict, path, option: str = "--fit"):
+    """(subject, protocol) a fit.json of :func:`read_fit_json` simulated, checked (one line each)."""
+    from ..elbow.anthropometry import Subject, validate_subject
+    from ..elbow.protocol import Protocol
+
+    try:
+        protocol = Protocol(**fit["protocol"])
+        subject = Subject(**{k: float(v) for k, v in fit["subject"].items()})
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise InputError(f"{option} {path}: protocol or subject block is malformed ({exc})") from None
+    validate_subject(subject)
+    return subject, protocol
+
+
+def replay_params(fit: dict, condition: str, path, option: str = "--fit"):
+    """The fitted :class:`~jaxelbow.elbow.params.ElbowParams` of ``condition`` in a fit.json (one line if
+    the condition is absent or its block malformed)."""
+    from ..elbow.model import ELBOW
+
+    if condition not in fit["parameters"]:
+        raise InputError(f"--condition {condition!r} is not in {path} (has {', '.join(fit['parameters'])})")
+    try:
+        return ELBOW.Params(**{k: float(v) for k, v in fit["parameters"][condition].items()})
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise InputError(f"{option} {path}: parameters of {condition} are malformed ({exc})") from None
