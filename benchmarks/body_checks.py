@@ -1,7 +1,9 @@
 """Accuracy checks of the whole-body simulation, with the numbers the tests only bound.
 
-1. MJX against C MuJoCo (``jaxelbow.body.crosscheck.compare``): 1 s of 1.1 g braking, controllers
-   off and on, float64 and float32: the largest site distance [m] (tests: ≤ 1e-6 / 1e-5 m in float64).
+1. The JAX physics step against C MuJoCo (``jaxelbow.body.crosscheck.compare``), both engines of
+   ``jaxelbow.body.physics`` (``tree``, the rollout's default, and ``mjx``, ``mjx.step``): 1 s of
+   1.1 g braking, controllers off and on, float64 and float32: the largest site distance [m]
+   (tests, tree engine: ≤ 1e-6 / 1e-5 m in float64).
 2. Step refinement: the default driver's head peak forward excursion and its time in braking (1 s
    record, 2 s settling) at Δt = 1, 1/2, 1/4, 1/8 ms (test: Δt/4 within 1 mm).
 3. The elbow jerk test on the whole body against ``jaxelbow simulate`` for the study's average
@@ -43,14 +45,15 @@ def main():
 
     t_all = time.perf_counter()
     cross = []
-    for x64 in (True, False):
-        for ctl in (False, True):
-            with jax.enable_x64(x64):
-                r = compare(controllers=ctl, duration=1.0)
-            cross.append({"float": "float64" if x64 else "float32", "controllers": ctl,
-                          "max_site_error_m": r["max_site_error_m"]})
-            print(f"MJX vs C MuJoCo, {cross[-1]['float']}, controllers {'on' if ctl else 'off'}: "
-                  f"{r['max_site_error_m']:.3g} m", flush=True)
+    for engine in ("tree", "mjx"):
+        for x64 in (True, False):
+            for ctl in (False, True):
+                with jax.enable_x64(x64):
+                    r = compare(controllers=ctl, duration=1.0, engine=engine)
+                cross.append({"engine": engine, "float": "float64" if x64 else "float32", "controllers": ctl,
+                              "max_site_error_m": r["max_site_error_m"]})
+                print(f"{engine} step vs C MuJoCo, {cross[-1]['float']}, controllers {'on' if ctl else 'off'}: "
+                      f"{r['max_site_error_m']:.3g} m", flush=True)
 
     steps = []
     base = dataclasses.replace(load_scenario("braking"), duration_s=1.0)
@@ -84,22 +87,25 @@ def main():
     d_peak = max(max(abs(r["body_peak_mm"] - r["elbow_peak_mm"]), abs(r["body_final_mm"] - r["elbow_final_mm"]))
                  for r in jerk)
     d_time = max(abs(r["body_peak_time_ms"] - r["elbow_peak_time_ms"]) for r in jerk)
-    f64 = [r for r in cross if r["float"] == "float64"]
-    f32 = [r for r in cross if r["float"] == "float32"]
-    targets = [
-        _results.target("MJX vs C MuJoCo, float64, controllers off [m]", f64[0]["max_site_error_m"], "<= 1e-6",
-                        f64[0]["max_site_error_m"] <= 1e-6),
-        _results.target("MJX vs C MuJoCo, float64, controllers on (torques replayed) [m]", f64[1]["max_site_error_m"],
-                        "<= 1e-5", f64[1]["max_site_error_m"] <= 1e-5),
-        _results.target("MJX vs C MuJoCo, float32, largest [m]", max(r["max_site_error_m"] for r in f32), "<= 1e-4",
-                        max(r["max_site_error_m"] for r in f32) <= 1e-4),
+    targets = []
+    for engine in ("tree", "mjx"):
+        f64 = [r for r in cross if r["float"] == "float64" and r["engine"] == engine]
+        f32 = [r for r in cross if r["float"] == "float32" and r["engine"] == engine]
+        targets += [
+            _results.target(f"{engine} step vs C MuJoCo, float64, controllers off [m]", f64[0]["max_site_error_m"],
+                            "<= 1e-6", f64[0]["max_site_error_m"] <= 1e-6),
+            _results.target(f"{engine} step vs C MuJoCo, float64, controllers on (torques replayed) [m]",
+                            f64[1]["max_site_error_m"], "<= 1e-5", f64[1]["max_site_error_m"] <= 1e-5),
+            _results.target(f"{engine} step vs C MuJoCo, float32, largest [m]", max(r["max_site_error_m"] for r in f32),
+                            "<= 1e-4", max(r["max_site_error_m"] for r in f32) <= 1e-4)]
+    targets += [
         _results.target("head peak, Δt vs Δt/4 [mm]", round(d_step, 4), "< 1", d_step < 1),
         _results.target("elbow-jerk vs jaxelbow simulate, peak and final [mm]", round(d_peak, 4), "< 1", d_peak < 1),
         _results.target("elbow-jerk vs jaxelbow simulate, peak time [ms]", round(d_time, 3), "<= 5", d_time <= 5),
     ]
     _results.print_targets(targets)
-    md_cross = _results.md_table(["float", "controllers", "largest site distance [m]"],
-                                 [[r["float"], "on (replayed)" if r["controllers"] else "off", f"{r['max_site_error_m']:.2g}"]
+    md_cross = _results.md_table(["engine", "float", "controllers", "largest site distance to C MuJoCo [m]"],
+                                 [[r["engine"], r["float"], "on (replayed)" if r["controllers"] else "off", f"{r['max_site_error_m']:.2g}"]
                                   for r in cross])
     md_step = _results.md_table(["Δt [ms]", "head peak [mm]", "at [ms]", "T1 peak [mm]"],
                                 [[f"{r['dt_ms']:.4g}", f"{r['head_x_peak_mm']:.3f}", f"{r['head_x_peak_time_ms']:.0f}",

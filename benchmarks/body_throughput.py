@@ -12,6 +12,8 @@ Rows, one run, same machine:
     damping as ``dof_damping``: C MuJoCo ``mujoco.rollout`` with 2 threads (``control_spec`` =
     qfrc_applied), and a plain ``jit(vmap(scan(mjx.step)))``; the final joint angles of 8 sets are
     compared between the two;
+    and jaxelbow's own step for the tree (jaxelbow.body.physics, the closed loop's default engine) in
+    the same loop;
 (b) jaxelbow's closed loop, ``jaxelbow.body.rollout.simulate(..., save="channels")`` in 1.1 g
     braking with a 1 s record: controllers, delay lines, seat, belt, inertial field, the 2 s
     settling phase included in the step count (3 000 steps per set), gains drawn ±20 % around the
@@ -101,8 +103,10 @@ def main():
     control = np.repeat(tau[:, None, :], STEPS, axis=1)
     datas = [mujoco.MjData(model) for _ in range(2)]
     qspec = int(mujoco.mjtState.mjSTATE_QFRC_APPLIED)
-    best_c = min(_timed(lambda: rollout.rollout(model, datas, init, control, control_spec=qspec, nstep=STEPS,
-                                               persistent_pool=True))[1] for _ in range(3))
+    runs_c = [_timed(lambda: rollout.rollout(model, datas, init, control, control_spec=qspec, nstep=STEPS,
+                                             persistent_pool=True)) for _ in range(3)]
+    best_c = min(r[1] for r in runs_c)
+    q_c = np.asarray(runs_c[-1][0][0])[:8, -1, 1:1 + model.nq]  # the final joint angles of the first 8 sets
     c_rate = B * STEPS / best_c
     rows.append({"row": "(a) C MuJoCo mujoco.rollout, 2 threads, float64", "set_steps_per_s": c_rate, "run_s": best_c,
                  "compile_s": 0.0, "batch": B, "steps": STEPS})
@@ -122,7 +126,6 @@ def main():
     plain = jax.jit(jax.vmap(one))
     tj = jnp.asarray(tau, jnp.float32)
     q_mjx, first = _timed(plain, tj)
-    q_c = rollout.rollout(model, datas, init[:8], control[:8], control_spec=qspec, nstep=STEPS)[0][:, -1, 1:1 + model.nq]
     agree = float(np.abs(np.asarray(q_mjx)[:8] - q_c).max())  # float32 MJX vs float64 C: the same physics
     run = min(_timed(plain, tj)[1] for _ in range(2))
     mjx_rate = B * STEPS / run
@@ -130,6 +133,30 @@ def main():
                  "compile_s": first - run, "batch": B, "steps": STEPS, "max_final_qpos_diff_vs_c_rad": agree,
                  "finite": bool(np.isfinite(np.asarray(q_mjx)).all())})
     print(f"plain MJX: {mjx_rate:.3g} set-steps/s ({run:.2f} s, compile {first - run:.1f} s)", flush=True)
+
+    # (a) jaxelbow's tree step (jaxelbow.body.physics, the rollout's default engine), same loop
+    from jaxelbow.body.physics import step as tree_step
+
+    damping = jnp.asarray(model.dof_damping, jnp.float32)
+    xfrc0 = jnp.zeros((model.nbody, 6), jnp.float32)
+
+    def one_tree(t):
+        c = (jnp.asarray(model.key_qpos[0], jnp.float32), jnp.zeros(model.nv, jnp.float32))
+
+        def step(c, _):
+            return tree_step(m, c[0], c[1], t, xfrc0, damping)[:2], None
+
+        return jax.lax.scan(step, c, None, length=STEPS)[0][0]
+
+    tree = jax.jit(jax.vmap(one_tree))
+    q_tree, first = _timed(tree, tj)
+    run = min(_timed(tree, tj)[1] for _ in range(2))
+    tree_rate = B * STEPS / run
+    rows.append({"row": "(a) jaxelbow tree step (jaxelbow.body.physics), same loop, float32", "set_steps_per_s": tree_rate,
+                 "run_s": run, "compile_s": first - run, "batch": B, "steps": STEPS,
+                 "max_final_qpos_diff_vs_c_rad": float(np.abs(np.asarray(q_tree)[:8] - q_c).max()),
+                 "finite": bool(np.isfinite(np.asarray(q_tree)).all())})
+    print(f"tree step: {tree_rate:.3g} set-steps/s ({run:.2f} s, compile {first - run:.1f} s)", flush=True)
 
     # (b) jaxelbow closed loop
     sc = dataclasses.replace(load_scenario("braking"), duration_s=1.0)
@@ -149,7 +176,7 @@ def main():
     loop_rate = B * steps_b / run
     rows.append({"row": "(b) jaxelbow closed loop (controllers, delays, seat, belt, pulse), float32",
                  "set_steps_per_s": loop_rate, "run_s": run, "compile_s": first - run, "batch": B, "steps": steps_b,
-                 "finite_share": finite})
+                 "finite_share": finite, "engine": protocol.engine})
     print(f"closed loop: {loop_rate:.3g} set-steps/s ({run:.2f} s, compile {first - run:.1f} s), finite {finite:.3f}", flush=True)
 
     # (c) gradient
@@ -186,15 +213,15 @@ def main():
     targets = [
         _results.target("closed loop (b) / plain MJX (a)", round(loop_rate / mjx_rate, 3), ">= 2", loop_rate / mjx_rate >= 2),
         _results.target("closed loop (b) / C MuJoCo (a) (aim)", round(loop_rate / c_rate, 3), ">= 1", loop_rate / c_rate >= 1),
-        _results.target("closed-loop compile [s]", round(rows[2]["compile_s"], 1), "< 30", rows[2]["compile_s"] < 30),
+        _results.target("closed-loop compile [s]", round(rows[3]["compile_s"], 1), "< 30", rows[3]["compile_s"] < 30),
         _results.target("gradient / forward time", round(g_run / f_run, 2), "<= 5", g_run / f_run <= 5),
     ]
     _results.print_targets(targets)
     md = _results.md_table(
         ["row", "batch", "steps/set", "set-steps/s", "run [s]", "compile [s]"],
         [[r["row"], r["batch"], r["steps"], f"{r['set_steps_per_s']:.3g}", f"{r['run_s']:.2f}", f"{r['compile_s']:.1f}"]
-         for r in rows[:3]])
-    c = rows[3]
+         for r in rows[:4]])
+    c = rows[4]
     readme = [_results.caption(f"batch {B}, driver, Δt 1 ms; peak RSS {rss_gb:.1f} GB; row (b) runs simulate(), one vmap "
                                "over the batch (chunked runs: benchmarks/body_memory.py)"),
               "", *md, "",

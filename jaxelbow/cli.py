@@ -53,7 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _persistent_compilation_cache() -> None:
     """Keep compiled programs between runs (JAX's persistent compilation cache), so a second call of a
-    command does not compile again: ``$JAXELBOW_CACHE_DIR`` (empty: off), default
+    command does not compile again (and, for the whole body, does not trace again:
+    :mod:`jaxelbow._export_cache`): ``$JAXELBOW_CACHE_DIR`` (empty: off), default
     ``$XDG_CACHE_HOME/jaxelbow/jax`` (``~/.cache/jaxelbow/jax``). Set through JAX's environment
     variables before JAX is imported; a user's own ``JAX_COMPILATION_CACHE_DIR`` wins."""
     import os
@@ -65,7 +66,11 @@ def _persistent_compilation_cache() -> None:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         where = os.path.join(base, "jaxelbow", "jax")
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", where)
-    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
+    # every program, the small ones too: a second call of a body command took 6.8 s with the
+    # default 1 s threshold and 5.2-6.2 s with none (they compile in 20-50 ms, load in a few)
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+    # and the traced programs (jaxelbow._export_cache), in a folder of their own inside
+    os.environ.setdefault("JAXELBOW_EXPORT_CACHE", os.path.join(where, "jaxelbow-export"))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,8 +1,12 @@
-"""MJX against C MuJoCo on the exported occupant model, and gradients through MJX against finite differences.
+"""The occupant's JAX physics step against mjx.step and C MuJoCo, and gradients through the closed
+loop against finite differences.
 
+Step check: jaxelbow.body.physics's tree engine (the rollout's default) against ``mjx.step`` at a
+random state, velocity, joint and body loads and damping, float64, one step; and its ``forward``
+(mass matrix, bias forces, axes) against ``mjx.forward`` / ``mjx.full_m``.
 Engine check (jaxelbow.body.crosscheck): the same model, Δt, integrator and load functions, 1 s of
 1.1 g braking from the seated posture, float64: controllers off (host-evaluated passive torques)
-≤ 1e-6 m; controllers on (C replays MJX's joint torques) ≤ 1e-5 m at every site and step.
+≤ 1e-6 m; controllers on (C replays the JAX run's joint torques) ≤ 1e-5 m at every site and step.
 """
 
 import dataclasses
@@ -15,8 +19,49 @@ import pytest
 from jaxelbow.body.controller import body_preset
 
 
+def test_tree_step_matches_mjx_step_in_float64():
+    from jaxelbow._mjx import mjx
+    from jaxelbow.body import physics
+    from jaxelbow.body.rollout import plant_for
+
+    plant = plant_for(None, "driver")
+    model = plant.model
+    rng = np.random.default_rng(1)
+    q = np.array(plant.qpos0, dtype=float)
+    q[7:] += rng.normal(0.0, 0.2, model.nv - 6)
+    q[:3] += rng.normal(0.0, 0.1, 3)
+    quat = rng.normal(size=4)
+    q[3:7] = 1.3 * quat / np.linalg.norm(quat)  # not normalised: both normalise it
+    xfrc = rng.normal(0.0, 20.0, (model.nbody, 6))
+    xfrc[0] = 0.0
+    args = (q, rng.normal(0.0, 1.0, model.nv), rng.normal(0.0, 5.0, model.nv), xfrc,
+            np.abs(rng.normal(0.5, 0.2, model.nv)))
+    with jax.enable_x64(True):
+        mj = mjx()
+        m = mj.put_model(model)
+        a = [jnp.asarray(x) for x in args]
+
+        def both(*a):  # one compilation for everything compared
+            d = mj.forward(m, mj.make_data(m).replace(qpos=a[0], qvel=a[1]))
+            return (physics.step(m, *a, engine="tree"), physics.step(m, *a, engine="mjx"),
+                    physics.forward(m, a[0], a[1]), (mj.full_m(m, d), d.qfrc_bias, d.xaxis[1:], d.site_xpos, d.cvel))
+
+        tree, ref, fw, d = jax.jit(both)(*a)
+        pairs = [("qpos", tree[0], ref[0]), ("qvel", tree[1], ref[1])]
+        pairs += [(f, getattr(tree[2], f), getattr(ref[2], f)) for f in physics.Kinematics._fields]
+        err = {name: float(jnp.max(jnp.abs(x - y))) for name, x, y in pairs}
+        # the start-of-run quantities (physics.forward) against mjx.forward and mjx.full_m
+        mine = (fw.mass_matrix, fw.bias, fw.axes[6:], fw.kin.site_xpos, fw.kin.cvel)
+        err_fw = {name: float(jnp.max(jnp.abs(x - y))) for name, x, y in zip(("M", "bias", "axes", "site_xpos", "cvel"), mine, d)}
+    assert float(jnp.max(jnp.abs(ref[1] - a[1]))) > 1e-3  # the step changed the velocities
+    assert err["qvel"] <= 1e-10 and all(e <= 1e-12 for k, e in err.items() if k != "qvel"), err
+    assert all(e <= 1e-11 for e in err_fw.values()), err_fw
+    with pytest.raises(ValueError, match="engine='warp'"):
+        physics.step(m, *a, engine="warp")
+
+
 @pytest.mark.parametrize("controllers, tol", [(False, 1e-6), (True, 1e-5)])
-def test_mjx_matches_c_mujoco_in_float64(controllers, tol):
+def test_tree_step_matches_c_mujoco_in_float64(controllers, tol):
     from jaxelbow.body.crosscheck import compare
 
     with jax.enable_x64(True):
@@ -27,7 +72,7 @@ def test_mjx_matches_c_mujoco_in_float64(controllers, tol):
 
 def test_head_peak_gradient_matches_finite_differences():
     """d(head peak forward excursion)/d(kp_neck, damping_scale, latency_neck) by forward-mode AD through
-    the whole closed loop (settling, delay line, belt, mjx.step) vs central differences, float64,
+    the whole closed loop (settling, delay line, belt, the physics step) vs central differences, float64,
     in one compiled batch (three tangents at the centre, six shifted points)."""
     from jaxelbow.body.anthropometry import DEFAULT_BODY_SUBJECT
     from jaxelbow.body.passive import load_passive

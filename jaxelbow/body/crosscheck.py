@@ -1,4 +1,5 @@
-"""MJX against C MuJoCo on the occupant's exported model, with the same loads (the engine check).
+"""jaxelbow's physics step against C MuJoCo on the occupant's exported model, with the same loads
+(the engine check).
 
 Both engines run the same ``mujoco.MjModel`` (:func:`jaxelbow.body.rollout.plant_for`, which is
 what ``jaxelbow export --model body --format mjcf`` writes, with ``dof_damping`` set to the implicit
@@ -9,7 +10,9 @@ from the seated posture at rest, under a scenario's vehicle pulse for ``duration
   plus the passive elements, and the seat, belt and inertial loads are
   :func:`jaxelbow.body.rollout.external_loads`; in C MuJoCo the same jitted functions are evaluated
   on the host each step from ``MjData``'s arrays.
-* ``controllers=True``: MJX adds a delayed PID on the joint angles (:mod:`jaxelbow.control`, the
+* ``engine``: the JAX step under test, ``"tree"`` (the rollout's default) or ``"mjx"``
+  (``mjx.step``), :mod:`jaxelbow.body.physics`.
+* ``controllers=True``: the JAX run adds a delayed PID on the joint angles (:mod:`jaxelbow.control`, the
   condition's gains and latency) and records the joint torques it applied each step; C MuJoCo
   replays them, its external loads still evaluated on the host.
 
@@ -57,8 +60,8 @@ def _setup(subject, scenario, occupant, duration, dtype):
 
 
 def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver", duration: float = 1.0,
-            controllers: bool = False, condition: str = "relaxed_aware") -> dict:
-    """Run MJX and C MuJoCo side by side (module docstring), in float64 when x64 is enabled, else float32.
+            controllers: bool = False, condition: str = "relaxed_aware", engine: str = "tree") -> dict:
+    """Run the JAX step and C MuJoCo side by side (module docstring), in float64 when x64 is enabled, else float32.
 
     Returns ``{"max_site_error_m", "steps", "final_head_x_m"}``.
     """
@@ -72,6 +75,8 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
     from .rollout import _per_dof, external_loads
     from .controller import dof_group_index
     from .passive import passive_moment
+    from .physics import of_data
+    from .physics import step as body_step
 
     mjx = _mjx()
     dtype = jnp.zeros(()).dtype
@@ -94,10 +99,12 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
 
     m = mjx.put_model(model)
 
+    damping = jnp.asarray(model.dof_damping, dtype)
+
     def step(c, k):
-        d, integ, line = c
+        qpos, qvel, kin, integ, line = c
         t = k * dt
-        q, qd = d.qpos[7:], d.qvel[6:]
+        q, qd = qpos[7:], qvel[6:]
         tau = joint_torque(q, qd)
         if controllers:
             e = -(q - q_ref)
@@ -105,15 +112,17 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
             e_d, edot_d = delay_read(taps, lag, "now")
             tau = tau + pid_torque(e_d, integ, edot_d, kp, ki, kd, 0.0)
             integ = integ + dt * e_d
-        xfrc, _ = external_loads(loads, d.site_xpos, d.cvel, d.subtree_com, d.xipos, t, 1.0)
-        qfrc = jnp.zeros_like(d.qvel).at[6:].set(tau)
-        d = mjx.step(m, d.replace(qfrc_applied=qfrc, xfrc_applied=xfrc))
-        return (d, integ, line), (d.site_xpos, tau)
+        xfrc, _ = external_loads(loads, kin.site_xpos, kin.cvel, kin.subtree_com, kin.xipos, t, 1.0)
+        qfrc = jnp.zeros_like(qvel).at[6:].set(tau)
+        # as C's mj_step, the step returns the kinematics of the state it started from
+        qpos, qvel, kin = body_step(m, qpos, qvel, qfrc, xfrc, damping, engine=engine)
+        return (qpos, qvel, kin, integ, line), (kin.site_xpos, tau)
 
     d0 = mjx.forward(m, mjx.make_data(m).replace(qpos=jnp.asarray(plant.qpos0, dtype)))
     z = jnp.zeros(len(plant.dofs), dtype)
-    run = jax.jit(lambda d: jax.lax.scan(step, (d, z, delay_init((z, z), length)), jnp.arange(n))[1])
-    sites_mjx, taus = (np.asarray(x) for x in run(d0))
+    c0 = (d0.qpos, d0.qvel, of_data(d0), z, delay_init((z, z), length))
+    run = jax.jit(lambda c: jax.lax.scan(step, c, jnp.arange(n))[1])
+    sites_mjx, taus = (np.asarray(x) for x in run(c0))
 
     host_loads = jax.jit(lambda sx, cv, sc_, xi, t: external_loads(loads, sx, cv, sc_, xi, t, 1.0)[0])
     host_tau = jax.jit(joint_torque)

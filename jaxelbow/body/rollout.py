@@ -1,6 +1,6 @@
 """The whole-body occupant in time: ``simulate(params, protocol, *, save=...)`` on MuJoCo MJX.
 
-Per step (Δt = the scenario's ``dt_s``, MuJoCo's ``implicitfast`` integrator inside ``mjx.step``)::
+Per step (Δt = the scenario's ``dt_s``, MuJoCo's ``implicitfast`` integrator, on MJX)::
 
     sense   q, q̇ (30 joint DOF), head and thorax orientation change in space
     error   e = −(Δq + w·Δφ_segment·axis)  (jaxelbow.body.controller: the composite MIMO error)
@@ -8,7 +8,7 @@ Per step (Δt = the scenario's ``dt_s``, MuJoCo's ``implicitfast`` integrator in
     torque  τ = τ_0 + PID(e_δ) (jaxelbow.control.pid_torque) + passive(q, q̇) (jaxelbow.body.passive)
     load    seat, floor, wheel and belt penalty forces (jaxelbow.body.restraints) and the vehicle's
             inertial field −m·a_vehicle on every segment (jaxelbow.body.scenario), as xfrc_applied
-    step    mjx.step
+    step    jaxelbow.body.physics.step: the tree's implicitfast step in dense JAX (default) or mjx.step
 
 **Settling.** Before t = 0 the occupant settles on the seat under gravity for ``settle_s`` with the
 controllers holding the reference posture (stiff settling gains with integral action, starting
@@ -59,6 +59,8 @@ class BodyProtocol:
     output_dt: spacing of the returned samples [s]; a multiple of the scenario's step
     max_latency: longest reflex latency the delay line holds [s]
     settle_frequency: natural frequency of the settling phase's posture control [rad/s]
+    engine: the physics step, "tree" (default: the tree's dynamics in dense JAX) or "mjx"
+        (``mjx.step``); the same equations (jaxelbow.body.physics)
     """
 
     scenario: object = "braking"
@@ -68,6 +70,7 @@ class BodyProtocol:
     max_latency: float = 0.2
     settle_frequency: float = 20.0
     keep_settling: bool = False  # also return the settling phase (diagnostics; times then start at −settle)
+    engine: str = "tree"
 
     def __post_init__(self):
         from .scenario import Scenario, load_scenario
@@ -78,6 +81,10 @@ class BodyProtocol:
             raise InputError(f"occupant={self.occupant!r}; valid: driver, passenger")
         if self.belt not in ("standard", "pretensioned"):
             raise InputError(f"belt={self.belt!r}; valid: standard, pretensioned")
+        from .physics import ENGINES
+
+        if self.engine not in ENGINES:
+            raise InputError(f"engine={self.engine!r}; valid: {', '.join(ENGINES)}")
         ratio = self.output_dt / self.dt
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
             raise InputError(f"output_dt={self.output_dt!r} s must be a multiple of the step {self.dt!r} s")
@@ -243,7 +250,9 @@ def _per_dof(params: BodyParams, kind: str, groups: np.ndarray):
 class _Carry(NamedTuple):
     """The scan carry: physics state, controller state, and what the reset at t = 0 fixes."""
 
-    d: object  # mjx.Data
+    qpos: jnp.ndarray  # (nq,) the state
+    qvel: jnp.ndarray  # (nv,)
+    kin: object  # jaxelbow.body.physics.Kinematics of the state before (what mjx.step's Data holds)
     integ: jnp.ndarray  # (30,) ∫ e_δ
     line: object  # the delay line of (e, ė)
     q_ref: jnp.ndarray  # (30,) reference posture
@@ -255,12 +264,15 @@ class _Carry(NamedTuple):
 
 def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passive, m, stick: bool = False):
     """One parameter set: the settling phase, then the record, in one scan (one compiled
-    ``mjx.step``). Returns the BodyOutputs fields but time, on the output grid from the record's start."""
+    physics step). Returns the BodyOutputs fields but time, on the output grid from the record's start."""
     from .._mjx import mjx
 
     mjx = mjx()
 
     from .passive import passive_moment
+    from .physics import forward as body_forward
+    from .physics import of_data
+    from .physics import step as body_step
     from .restraints import place
     from .scenario import pulse_from_scenario
 
@@ -277,13 +289,18 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
     body_mass = m.body_mass
     sites = plant.site_ids
 
-    d = mjx.make_data(m).replace(qpos=jnp.asarray(plant.qpos0, dtype))
-    d = mjx.forward(m, d)
-    R = place(plant.restraints, plant.model, d.site_xpos)
-    jnt_axis = d.xaxis[1:]  # (30, 3) world axes of the joint DOFs at the reference posture
+    qpos0 = jnp.asarray(plant.qpos0, dtype)
+    if protocol.engine == "tree":  # the reference posture by the step's own engine (jaxelbow.body.physics)
+        at0 = body_forward(m, qpos0)
+        kin0, jnt_axis, M, bias0 = at0.kin, at0.axes[6:], at0.mass_matrix, at0.bias
+    else:
+        d = mjx.forward(m, mjx.make_data(m).replace(qpos=qpos0))
+        kin0, jnt_axis, M, bias0 = of_data(d), d.xaxis[1:], mjx.full_m(m, d), d.qfrc_bias
+    qvel0 = jnp.zeros(m.nv, dtype)
+    R = place(plant.restraints, plant.model, kin0.site_xpos)
+    # jnt_axis (30, 3): world axes of the joint DOFs at the reference posture
     # per DOF at the reference posture: its own inertia M_ii, and the inertia it feels with all
     # others free, 1/(M⁻¹)_ii (smaller: the free pelvis counter-rotates), which bounds explicit stiffness
-    M = mjx.full_m(m, d)
     m_ii = jnp.diagonal(M)[6:]
     i_eff = 1.0 / jnp.diagonal(jnp.linalg.inv(M))[6:]
 
@@ -307,13 +324,13 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
     kp_s = jnp.minimum(w_s**2 * m_ii, (0.3 / dt) ** 2 * i_eff)
     kd_s = 2.0 * jnp.sqrt(kp_s * m_ii)
     ki_s = kp_s * w_s / 4.0
-    tau_g = d.qfrc_bias[6:]  # gravity torques of the posture: where the holding torques start
+    tau_g = bias0[6:]  # gravity torques of the posture: where the holding torques start
 
-    def sense(d, c: _Carry):
-        q, qd = d.qpos[7:], d.qvel[6:]
-        phi = jnp.stack([jnp.zeros(3, dtype), _rotvec(d.xmat[head_b] @ c.R_head.T),
-                         _rotvec(d.xmat[thorax_b] @ c.R_thorax.T)])
-        omega = jnp.stack([jnp.zeros(3, dtype), d.cvel[head_b, :3], d.cvel[thorax_b, :3]])
+    def sense(c: _Carry):
+        q, qd, k = c.qpos[7:], c.qvel[6:], c.kin
+        phi = jnp.stack([jnp.zeros(3, dtype), _rotvec(k.xmat[head_b] @ c.R_head.T),
+                         _rotvec(k.xmat[thorax_b] @ c.R_thorax.T)])
+        omega = jnp.stack([jnp.zeros(3, dtype), k.cvel[head_b, :3], k.cvel[thorax_b, :3]])
         e = -((q - c.q_ref) + w_seg * jnp.sum(jnp.take(phi, seg, axis=0) * jnt_axis, axis=-1))
         edot = -(qd + w_seg * jnp.sum(jnp.take(omega, seg, axis=0) * jnt_axis, axis=-1))
         return q, qd, e, edot
@@ -327,12 +344,12 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
 
     loads = Loads(R, site_body, nbody, body_mass, pulse, t_pre, pre_force)
 
-    def physics(d, tau_joint, t, loaded, settling):
-        xfrc, tension = external_loads(loads, d.site_xpos, d.cvel, d.subtree_com, d.xipos, t, loaded)
-        qfrc = jnp.zeros_like(d.qvel).at[6:].set(tau_joint)
-        mt = m.replace(dof_damping=jnp.where(settling, damping_settle, damping_record))
-        d = mjx.step(mt, d.replace(qfrc_applied=qfrc, xfrc_applied=xfrc))
-        return d, tension
+    def physics(c: _Carry, tau_joint, t, loaded, settling):
+        k = c.kin
+        xfrc, tension = external_loads(loads, k.site_xpos, k.cvel, k.subtree_com, k.xipos, t, loaded)
+        qfrc = jnp.zeros_like(c.qvel).at[6:].set(tau_joint)
+        damping = jnp.where(settling, damping_settle, damping_record)
+        return body_step(m, c.qpos, c.qvel, qfrc, xfrc, damping, engine=protocol.engine), tension
 
     n_settle = protocol.settle_steps // S * S  # a whole number of output groups
 
@@ -341,15 +358,15 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
         settling = n < n_settle
         recording = 1.0 - settling.astype(dtype)
         reset = n == n_settle
-        d = c.d
-        q = d.qpos[7:]
+        q = c.qpos[7:]
+        kin = c.kin
         # at the record's start: the active torque reached holds the posture from now on; the settled
         # posture is the reference; integrators and the delay line restart from zero error
         tau_hold = c.tau0 - kp_s * (q - c.q_ref) + ki_s * c.integ
-        c = _Carry(d, jnp.where(reset, 0.0, c.integ), c.line,
-                   jnp.where(reset, q, c.q_ref), jnp.where(reset, d.xmat[head_b], c.R_head),
-                   jnp.where(reset, d.xmat[thorax_b], c.R_thorax), jnp.where(reset, tau_hold, c.tau0), c.p0)
-        q, qd, e, edot = sense(d, c)
+        c = c._replace(integ=jnp.where(reset, 0.0, c.integ), q_ref=jnp.where(reset, q, c.q_ref),
+                       R_head=jnp.where(reset, kin.xmat[head_b], c.R_head),
+                       R_thorax=jnp.where(reset, kin.xmat[thorax_b], c.R_thorax), tau0=jnp.where(reset, tau_hold, c.tau0))
+        q, qd, e, edot = sense(c)
         k = n - n_settle  # the record's step index (negative while settling)
         # while settling the line takes zeros, so it holds the zero history when the record starts
         # (no whole-buffer select per step: that doubled the step's cost at large batches)
@@ -363,17 +380,18 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
         tau_a = jnp.where(settling, tau_set, tau_pid)
         t = protocol.t_start + k * dt
         tau_p = passive_moment(q, qd, pas) + c_implicit * qd  # the implicit part is MuJoCo's
-        d, belt = physics(d, tau_a + tau_p, t, recording, settling)
-        # mjx.step computes the kinematics of the state at t before it integrates: the outputs at t
-        # come from them (the loads and the sensed orientations above used the previous step's)
-        p0 = jnp.where(reset, d.site_xpos[sites], c.p0)
-        out = (d.site_xpos[sites] - p0, _rotvec(d.xmat[head_b] @ c.R_head.T),
-               _rotvec(d.xmat[thorax_b] @ c.R_thorax.T), q, tau_a - c.tau0)
+        (qpos, qvel, kin), belt = physics(c, tau_a + tau_p, t, recording, settling)
+        # the step computes the kinematics of the state at t before it integrates (as mjx.step does):
+        # the outputs at t come from them (the loads and the sensed orientations above used the
+        # previous step's)
+        p0 = jnp.where(reset, kin.site_xpos[sites], c.p0)
+        out = (kin.site_xpos[sites] - p0, _rotvec(kin.xmat[head_b] @ c.R_head.T),
+               _rotvec(kin.xmat[thorax_b] @ c.R_thorax.T), q, tau_a - c.tau0)
         if stick:
-            out = out + (jnp.concatenate([d.xpos[1:], d.site_xpos[plant.stick_site_ids]]),)
+            out = out + (jnp.concatenate([kin.xpos[1:], kin.site_xpos[plant.stick_site_ids]]),)
         out = out + (belt,)
         integ = c.integ + dt * jnp.where(settling, e_joint, e_d)
-        return c._replace(d=d, integ=integ, line=line, p0=p0), out
+        return c._replace(qpos=qpos, qvel=qvel, kin=kin, integ=integ, line=line, p0=p0), out
 
     @jax.checkpoint  # reverse-mode AD stores one carry per output sample and recomputes the steps
     def group(c, j):  # S steps; the outputs at the group's first step (the state at its time)
@@ -381,8 +399,13 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
         return c, jax.tree.map(lambda o: o[0], outs)
 
     zeros = jnp.zeros(n_dof, dtype)
-    c0 = _Carry(d, zeros, delay_init((zeros, zeros), length), jnp.asarray(plant.qpos0[7:], dtype),
-                d.xmat[head_b], d.xmat[thorax_b], tau_g, d.site_xpos[sites])
+    c0 = _Carry(qpos0, qvel0, kin0, zeros, delay_init((zeros, zeros), length), jnp.asarray(plant.qpos0[7:], dtype),
+                kin0.xmat[head_b], kin0.xmat[thorax_b], tau_g, kin0.site_xpos[sites])
+    # every float in the carry depends on the parameters from the start: under vmap the scans'
+    # batching then settles in one pass instead of re-batching their bodies until the carry's batch
+    # axes stop changing (tracing took several times longer)
+    tie = sum(0.0 * jnp.asarray(x, dtype) for x in params)
+    c0 = jax.tree.map(lambda x: x + tie.astype(x.dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, c0)
     n_groups = n_settle // S + protocol.n_outputs
     _, outs = jax.lax.scan(group, c0, jnp.arange(n_groups))
     if not protocol.keep_settling:
@@ -526,7 +549,10 @@ def _compiled(plant, protocol, batched, stick=False, per_subject=True):
             m = m.replace(**subject_fields(plant.model, subj))
             return _run_one(p, plant, protocol, pas, m, stick)
 
-        _RUNS[key] = jax.jit(jax.vmap(one, in_axes=(0, 0 if per_subject else None, None, None)) if batched else one)
+        from .._export_cache import cached
+
+        run = jax.jit(jax.vmap(one, in_axes=(0, 0 if per_subject else None, None, None)) if batched else one)
+        _RUNS[key] = cached(run, ("body.rollout", key))
     return _RUNS[key]
 
 

@@ -1,0 +1,357 @@
+"""One physics step of the occupant: the tree's rigid-body dynamics in dense JAX, or ``mjx.step``.
+
+The occupant (``jaxelbow.body.builder``) is a kinematic tree: a free pelvis and hinge joints, no
+contacts, constraints, tendons, actuators or sensors (all disabled or absent). Its loads are
+``qfrc_applied``/``xfrc_applied`` (jaxelbow.body.restraints, .scenario) and its only MuJoCo passive
+force is the joint damping that the ``implicitfast`` integrator treats implicitly. Two engines run
+the same step on the same ``mjx.Model`` (``engine=``):
+
+``"tree"`` (default)
+    MuJoCo's equations for such a tree, written as dense masked products over the ancestry of its
+    bodies and degrees of freedom, all in world coordinates about the world origin (Featherstone's
+    spatial vectors: motion [ω; v_O], force [n_O; f])::
+
+        kinematics  body frames along the tree (hinges in order, about their anchors), CoM, sites
+        S_d         each DOF's motion axis [a; c × a] (hinge: world axis a through anchor c;
+                    free joint: world translations, then body-frame rotations about the origin)
+        v_b         = Σ_{d ∈ anc(b)} S_d q̇_d                 body velocities
+        c_d         = v_pre(d) × S_d q̇_d                       velocity-product accelerations
+        p_b         = v_b ×* I_b v_b − f_ext,b                 bias forces (f_ext: xfrc_applied at the CoM)
+        q̈           from (M + diag(armature) + Δt·D) q̈ = qfrc_applied − D q̇ − bias  (implicitfast,
+                    D = damping) by the articulated-body algorithm over the DOF tree (Featherstone
+                    2008, ch. 7): articulated inertias leaves to root, accelerations root to leaves,
+                    each DOF a link (a body's inertia rides on its last DOF), no mass matrix formed
+        q̇'          = q̇ + Δt q̈;   q' = q ⊕ Δt q̇'   (hinges add; the free joint's quaternion rotates
+                                                    by its body-frame angular velocity, normalised)
+
+    v_pre(d) is the velocity of the frame that carries S_d: the preceding DOFs of the chain for a
+    hinge, the translation alone for the free joint's rotations (MuJoCo's ``cdof_dot``); the
+    bias accelerations start from the world's [0; −g] (gravity).
+    ``tests/test_body_mjx.py`` checks this step against ``mjx.step`` in float64 at random states and
+    loads, and the engine cross-check (jaxelbow.body.crosscheck) runs it against C MuJoCo's
+    ``mj_step``. It is the default because it is faster than ``mjx.step`` on the CPU
+    (benchmarks/body_throughput.py, docs/body.md "The physics step").
+``"mjx"``
+    ``mjx.step`` itself: MuJoCo MJX's whole pipeline (what the model file gives MuJoCo).
+
+Only trees of a free root joint and hinges are accepted (``ValueError`` otherwise): what the
+builder makes.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["ENGINES", "Kinematics", "Posture", "step", "forward", "of_data"]
+
+ENGINES = ("tree", "mjx")
+
+_FREE, _HINGE = 0, 3  # mjtJoint
+
+
+class Kinematics(NamedTuple):
+    """What the controllers and loads read of the state a step started from (``mjx.Data`` names)."""
+
+    site_xpos: jnp.ndarray  # (nsite, 3)
+    xpos: jnp.ndarray  # (nbody, 3)
+    xmat: jnp.ndarray  # (nbody, 3, 3)
+    xipos: jnp.ndarray  # (nbody, 3)
+    cvel: jnp.ndarray  # (nbody, 6) [ω; v] with v about the root's subtree CoM (MuJoCo's convention)
+    subtree_com: jnp.ndarray  # (nbody, 3)
+
+
+def of_data(d) -> Kinematics:
+    """The :class:`Kinematics` held in an ``mjx.Data``."""
+    return Kinematics(d.site_xpos, d.xpos, d.xmat, d.xipos, d.cvel, d.subtree_com)
+
+
+class _Tree(NamedTuple):
+    """The model's static structure: joint layout and ancestry masks."""
+
+    bodies: tuple  # per body 1..nbody−1: (parent, ((jnt type, jnt id, qpos adr, dof adr), ...))
+    dof_body: np.ndarray  # (nv,)
+    body_dof: np.ndarray  # (nbody, nv) 1 where the DOF moves the body (its body is an ancestor or itself)
+    subtree: np.ndarray  # (nbody, nbody) 1 where column k is in row b's subtree (b included)
+    dof_anc: np.ndarray  # (nv, nv) 1 where row e is an ancestor of column d in the DOF tree, or d itself
+    pre: np.ndarray  # (nv, nv) 1 where column e moves the frame that carries row d's axis
+    root: tuple  # (nbody,) body_rootid
+    dof_parent: tuple  # (nv,) the DOF tree (−1: the root)
+    link: np.ndarray  # (nv, nbody) 1 where body k rides on DOF d's link (d: its last DOF, or its
+    #                   nearest ancestor's for a body without joints)
+
+
+def _key(m):
+    return tuple(tuple(int(x) for x in np.asarray(getattr(m, f)).ravel()) for f in
+                 ("body_parentid", "body_jntadr", "body_jntnum", "jnt_type", "jnt_qposadr", "jnt_dofadr",
+                  "dof_bodyid", "dof_parentid", "body_rootid"))
+
+
+@functools.lru_cache(maxsize=16)
+def _tree_of(key) -> _Tree:
+    parent, jntadr, jntnum, jtype, qadr, dadr, dof_body, dof_parent, root = (np.asarray(k) for k in key)
+    nbody, nv = len(parent), len(dof_body)
+    bodies = []
+    pre = np.zeros((nv, nv))
+    for b in range(1, nbody):
+        joints = []
+        for j in range(jntadr[b], jntadr[b] + jntnum[b]) if jntnum[b] > 0 else ():
+            t = int(jtype[j])
+            if t == _FREE and not (j == jntadr[b] and parent[b] == 0):
+                raise ValueError(f"joint {j}: a free joint must be the first joint of a child of the world")
+            if t not in (_FREE, _HINGE):
+                raise ValueError(f"joint {j} has type {t}: the tree engine takes a free root joint and hinges")
+            joints.append((t, j, int(qadr[j]), int(dadr[j])))
+        bodies.append((int(parent[b]), tuple(joints)))
+    anc = np.zeros((nv, nv))
+    for d in range(nv):
+        e = d
+        while e >= 0:
+            anc[e, d] = 1.0
+            e = int(dof_parent[e])
+        pre[d] = anc[:, d]
+        pre[d, d] = 0.0
+    for b, (_, joints) in enumerate(bodies, start=1):
+        for t, _, _, a in joints:
+            if t == _FREE:  # rotations: carried by the translated frame (the three rotate together)
+                pre[a + 3:a + 6] = 0.0
+                pre[a + 3:a + 6, a:a + 3] = 1.0
+    sub = np.zeros((nbody, nbody))
+    for k in range(nbody):
+        b = k
+        while True:
+            sub[b, k] = 1.0
+            if b == 0:
+                break
+            b = int(parent[b])
+    body_dof = np.zeros((nbody, nv))
+    for b in range(1, nbody):
+        body_dof[b] = sub[dof_body, b]  # DOF d moves body b when b is in the subtree of d's body
+    link = np.zeros((nv, nbody))
+    last = {}
+    for b in range(1, nbody):
+        dofs = np.flatnonzero(dof_body == b)
+        last[b] = int(dofs[-1]) if len(dofs) else last.get(int(parent[b]), -1)
+        if last[b] >= 0:
+            link[last[b], b] = 1.0
+    return _Tree(tuple(bodies), dof_body.astype(np.int32), body_dof, sub, anc, pre, tuple(int(r) for r in root),
+                 tuple(int(x) for x in dof_parent), link)
+
+
+def _quat_mat(q):
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return jnp.stack([
+        jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def _skew(a):
+    z = jnp.zeros_like(a[..., 0])
+    return jnp.stack([jnp.stack([z, -a[..., 2], a[..., 1]], -1),
+                      jnp.stack([a[..., 2], z, -a[..., 0]], -1),
+                      jnp.stack([-a[..., 1], a[..., 0], z], -1)], -2)
+
+
+def _axis_angle_mat(a, angle):
+    K = _skew(a)
+    return jnp.eye(3, dtype=K.dtype) + jnp.sin(angle) * K + (1.0 - jnp.cos(angle)) * (K @ K)
+
+
+def _quat_mul(p, q):
+    w1, v1, w2, v2 = p[0], p[1:], q[0], q[1:]
+    return jnp.concatenate([jnp.array([w1 * w2 - v1 @ v2]), w1 * v2 + w2 * v1 + jnp.cross(v1, v2)])
+
+
+def _frames(m, tree: _Tree, qpos):
+    """Body frames (xpos, xmat) and each DOF's axis and anchor in world coordinates."""
+    dtype = qpos.dtype
+    nv = len(tree.dof_body)
+    xpos = [jnp.zeros(3, dtype)]
+    xmat = [jnp.eye(3, dtype=dtype)]
+    axes, anchors = [None] * nv, [None] * nv
+    for b, (p, joints) in enumerate(tree.bodies, start=1):
+        if joints and joints[0][0] == _FREE:
+            _, _, qa, da = joints[0]
+            x = qpos[qa:qa + 3]
+            quat = qpos[qa + 3:qa + 7]
+            R = _quat_mat(quat / jnp.linalg.norm(quat))
+            for k in range(3):
+                axes[da + k], anchors[da + k] = None, None  # translations: [0; e_k]
+                axes[da + 3 + k], anchors[da + 3 + k] = R[:, k], x
+            joints = joints[1:]
+        else:
+            x = xpos[p] + xmat[p] @ m.body_pos[b]
+            R = xmat[p] @ _quat_mat(m.body_quat[b])
+        for _, j, qa, da in joints:
+            anchor = x + R @ m.jnt_pos[j]
+            axes[da], anchors[da] = R @ m.jnt_axis[j], anchor
+            R = R @ _axis_angle_mat(m.jnt_axis[j], qpos[qa] - m.qpos0[qa])
+            x = anchor - R @ m.jnt_pos[j]
+        xpos.append(x)
+        xmat.append(R)
+    eye = jnp.eye(3, dtype=dtype)
+    S = []
+    free_k = 0
+    for d in range(nv):
+        if axes[d] is None:  # a free joint's translation, world axes in order
+            S.append(jnp.concatenate([jnp.zeros(3, dtype), eye[free_k % 3]]))
+            free_k += 1
+        else:
+            S.append(jnp.concatenate([axes[d], jnp.cross(anchors[d], axes[d])]))
+    return jnp.stack(xpos), jnp.stack(xmat), jnp.stack(S)
+
+
+def _cross_motion(v, u):
+    return jnp.concatenate([jnp.cross(v[..., :3], u[..., :3]),
+                            jnp.cross(v[..., :3], u[..., 3:]) + jnp.cross(v[..., 3:], u[..., :3])], -1)
+
+
+def _cross_force(v, f):
+    return jnp.concatenate([jnp.cross(v[..., :3], f[..., :3]) + jnp.cross(v[..., 3:], f[..., 3:]),
+                            jnp.cross(v[..., :3], f[..., 3:])], -1)
+
+
+class _State(NamedTuple):
+    kin: Kinematics
+    S: jnp.ndarray  # (nv, 6) DOF motion axes
+    I6: jnp.ndarray  # (nbody, 6, 6) spatial inertias about the world origin
+    v: jnp.ndarray  # (nbody, 6) body velocities [ω; v_O]
+    c: jnp.ndarray  # (nv, 6) velocity-product accelerations
+
+
+def _state(m, tree: _Tree, qpos, qvel) -> _State:
+    """Kinematics, DOF axes, inertias and velocities of a state (everything but the dynamics)."""
+    dtype = qpos.dtype
+    xpos, xmat, S = _frames(m, tree, qpos)
+    ximat = xmat @ _quat_mat(m.body_iquat)
+    xipos = xpos + jnp.einsum("bij,bj->bi", xmat, m.body_ipos)
+    site_xpos = xpos[m.site_bodyid] + jnp.einsum("sij,sj->si", xmat[m.site_bodyid], m.site_pos)
+    mass = m.body_mass
+    sub = jnp.asarray(tree.subtree, dtype)
+    sub_mass = sub @ mass
+    subtree_com = (sub @ (mass[:, None] * xipos)) / jnp.where(sub_mass > 0, sub_mass, 1.0)[:, None]
+    subtree_com = jnp.where(sub_mass[:, None] > 0, subtree_com, xipos)
+
+    # spatial inertia of each body about the world origin, world coordinates
+    Ic = jnp.einsum("bij,bj,bkj->bik", ximat, m.body_inertia, ximat)
+    px = _skew(xipos)
+    mpx = mass[:, None, None] * px
+    I6 = jnp.concatenate([jnp.concatenate([Ic - mpx @ px, mpx], -1),
+                          jnp.concatenate([-mpx, mass[:, None, None] * jnp.eye(3, dtype=dtype)], -1)], -2)
+
+    V = S * qvel[:, None]  # (nv, 6) each DOF's motion
+    v = jnp.asarray(tree.body_dof, dtype) @ V  # (nbody, 6) body velocities
+    c = _cross_motion(jnp.asarray(tree.pre, dtype) @ V, V)  # (nv, 6) velocity-product accelerations
+    root_com = jnp.stack([subtree_com[r] for r in tree.root])
+    cvel = jnp.concatenate([v[:, :3], v[:, 3:] + jnp.cross(v[:, :3], root_com)], -1)
+    return _State(Kinematics(site_xpos, xpos, xmat, xipos, cvel, subtree_com), S, I6, v, c)
+
+
+class Posture(NamedTuple):
+    """What ``mjx.forward`` and ``mjx.full_m`` give of a state, for the tree (:func:`forward`)."""
+
+    kin: Kinematics
+    axes: jnp.ndarray  # (nv, 3) world axis of each DOF's rotation (zero for the free joint's translations)
+    mass_matrix: jnp.ndarray  # (nv, nv) M, armature included (MuJoCo's qM)
+    bias: jnp.ndarray  # (nv,) qfrc_bias: gravity, Coriolis and centrifugal forces
+
+
+def forward(m, qpos, qvel=None) -> Posture:
+    """Kinematics, mass matrix (composite rigid bodies) and bias forces (recursive Newton–Euler) of a
+    state, by the tree engine: what the rollout needs of ``mjx.forward`` at its start."""
+    tree = _tree_of(_key(m))
+    dtype = qpos.dtype
+    qvel = jnp.zeros(len(tree.dof_body), dtype) if qvel is None else qvel
+    st = _state(m, tree, qpos, qvel)
+    sub = jnp.asarray(tree.subtree, dtype)
+    a = jnp.asarray(tree.body_dof, dtype) @ st.c + _gravity(m, dtype)
+    f = jnp.einsum("bij,bj->bi", st.I6, a) + _cross_force(st.v, jnp.einsum("bij,bj->bi", st.I6, st.v))
+    bias = jnp.sum(st.S * (sub @ f.at[0].set(0.0))[tree.dof_body], -1)
+    Fd = jnp.einsum("dij,dj->di", jnp.einsum("bk,kij->bij", sub, st.I6)[tree.dof_body], st.S)
+    G = st.S @ Fd.T  # G[e, d] = S_e · I^c_{body d} S_d, M's entry where e is an ancestor of d
+    A = jnp.asarray(tree.dof_anc, dtype) * G
+    M = A + A.T - jnp.diag(jnp.diag(G)) + jnp.diag(m.dof_armature)
+    return Posture(st.kin, st.S[:, :3], M, bias)
+
+
+def _gravity(m, dtype):
+    """The world's spatial acceleration that stands for gravity: [0; −g]."""
+    return jnp.concatenate([jnp.zeros(3, dtype), -m.opt.gravity]).astype(dtype)
+
+
+def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
+    tree = _tree_of(_key(m))
+    dtype = qpos.dtype
+    dt = m.opt.timestep
+    st = _state(m, tree, qpos, qvel)
+    S, I6, v, c, xipos = st.S, st.I6, st.v, st.c, st.kin.xipos
+    F, T = xfrc_applied[:, :3], xfrc_applied[:, 3:]
+    p_body = _cross_force(v, jnp.einsum("bij,bj->bi", I6, v)) - jnp.concatenate([T + jnp.cross(xipos, F), F], -1)
+    link = jnp.asarray(tree.link, dtype)  # (nv, nbody): which DOF's link carries each body
+    IA = list(jnp.einsum("db,bij->dij", link, I6))
+    pA = list(link @ p_body)
+    tau = qfrc_applied - damping * qvel
+    diag = m.dof_armature + dt * damping  # implicitfast: (M + Δt·D) q̈ = f
+    nv = len(tree.dof_body)
+    U, Dd, u = [None] * nv, [None] * nv, [None] * nv
+    for d in range(nv - 1, -1, -1):  # articulated inertias, leaves to root
+        U[d] = IA[d] @ S[d]
+        Dd[d] = S[d] @ U[d] + diag[d]
+        u[d] = tau[d] - S[d] @ pA[d]
+        par = tree.dof_parent[d]
+        if par >= 0:
+            Ia = IA[d] - jnp.outer(U[d], U[d] / Dd[d])
+            IA[par] = IA[par] + Ia
+            pA[par] = pA[par] + pA[d] + Ia @ c[d] + U[d] * (u[d] / Dd[d])
+    a_g = _gravity(m, dtype)
+    acc, qacc = [None] * nv, [None] * nv
+    for d in range(nv):  # accelerations, root to leaves
+        par = tree.dof_parent[d]
+        a = (a_g if par < 0 else acc[par]) + c[d]
+        qacc[d] = (u[d] - U[d] @ a) / Dd[d]
+        acc[d] = a + S[d] * qacc[d]
+    qacc = jnp.stack(qacc)
+    qvel_new = qvel + dt * qacc
+
+    qpos_new = qpos + 0.0
+    for _, joints in tree.bodies:
+        for t, _, qa, da in joints:
+            if t == _FREE:
+                w = qvel_new[da + 3:da + 6]
+                n2 = w @ w
+                ok = n2 > 0
+                n = jnp.sqrt(jnp.where(ok, n2, 1.0))
+                half = jnp.where(ok, n, 0.0) * dt / 2
+                rot = jnp.concatenate([jnp.cos(half)[None], jnp.where(ok, jnp.sin(half) / n, 0.0) * w])
+                quat = qpos[qa + 3:qa + 7]
+                quat = _quat_mul(quat, rot)
+                quat = quat / jnp.linalg.norm(quat)
+                qpos_new = qpos_new.at[qa:qa + 3].add(dt * qvel_new[da:da + 3]).at[qa + 3:qa + 7].set(quat)
+            else:
+                qpos_new = qpos_new.at[qa].add(dt * qvel_new[da])
+
+    return qpos_new, qvel_new, st.kin
+
+
+def _mjx_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
+    from .._mjx import mjx
+
+    mjx = mjx()
+    d = mjx.make_data(m).replace(qpos=qpos, qvel=qvel, qfrc_applied=qfrc_applied, xfrc_applied=xfrc_applied)
+    d = mjx.step(m.replace(dof_damping=damping), d)
+    return d.qpos, d.qvel, of_data(d)
+
+
+def step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping, engine: str = "tree"):
+    """One ``implicitfast`` step of Δt = ``m.opt.timestep`` with joint damping ``damping`` (nv,)
+    (it replaces ``m.dof_damping``). Returns (qpos', qvel', the :class:`Kinematics` of the state the
+    step started from), as ``mjx.step`` returns them in its ``Data``. ``engine``: see the module."""
+    if engine == "tree":
+        return _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping)
+    if engine == "mjx":
+        return _mjx_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping)
+    raise ValueError(f"engine={engine!r}; valid: {', '.join(ENGINES)}")
