@@ -6,11 +6,14 @@ that makes the program it looks up: for the whole-body closed loop that tracing 
 :func:`cached` wraps a jitted function so that, when the cache is on, the first call in a process
 looks for the function's serialized StableHLO (``jax.export``) in ``$JAXELBOW_EXPORT_CACHE`` and calls
 it without tracing; on a miss it traces, exports and stores it (written to a temporary file and
-renamed). The file name is a hash of: the caller's key (the static configuration), the arguments'
-tree structure, shapes and dtypes, the versions of jaxelbow, JAX, jaxlib and MuJoCo, the x64 flag,
-and the content of every file of the installed jaxelbow package and its shipped data folder, so any change of
-code or shipped data misses. The command line sets ``$JAXELBOW_EXPORT_CACHE`` to a folder inside
-JAX's persistent cache when it turns that on (``jaxelbow.cli``: ``$JAXELBOW_CACHE_DIR``, empty:
+renamed). The file name is a hash of the caller's key (the static configuration), the arguments'
+tree structure, shapes and dtypes, the x64 flag and the backend; its first line is a hash of the
+versions of jaxelbow, JAX, jaxlib and MuJoCo and the content of every file of the installed
+jaxelbow package and its shipped data folder: a file with another stamp is exported again and
+overwritten, so any change of code or shipped data misses. Only forward calls on concrete arrays
+use it (under ``grad``/``vmap``/``jit`` the function runs as usual), and the stored output
+structure is ``jax.export``'s own (plain containers; no pickle is loaded). The command line sets
+``$JAXELBOW_EXPORT_CACHE`` to a folder inside JAX's persistent cache when it turns that on (``jaxelbow.cli``: ``$JAXELBOW_CACHE_DIR``, empty:
 off); without it (library calls) everything traces as usual. Any failure to
 read, export or write falls back to the plain jitted call.
 """
@@ -19,12 +22,15 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import logging
 import os
 import pickle
 from pathlib import Path
 from typing import Callable
 
 __all__ = ["cached", "cache_dir"]
+
+log = logging.getLogger(__name__)
 
 
 def cache_dir() -> Path | None:
@@ -62,7 +68,9 @@ def _package_hash() -> str:
 
 def cached(fn: Callable, key) -> Callable:
     """``fn`` (jitted), served from the on-disk export cache when it is on (module docstring).
-    ``key``: picklable, everything static that the traced program depends on beyond its arguments."""
+    ``key``: picklable, everything static that the traced program depends on beyond its arguments.
+    Calls under a transformation (``grad``, ``vmap``, an outer ``jit``: traced arguments) go to
+    ``fn`` itself: a stored program is a forward computation on concrete arrays."""
     where = cache_dir()
     if where is None:
         return fn
@@ -77,46 +85,71 @@ def cached(fn: Callable, key) -> Callable:
         import jax
 
         leaves, tree = jax.tree.flatten(args)
+        if any(isinstance(x, jax.core.Tracer) for x in leaves):
+            return fn(*args)
         try:  # the tree structure by content (its str() shows MJX's static arrays by address)
             struct = hashlib.sha256(pickle.dumps(tree)).hexdigest()
         except Exception:  # noqa: BLE001 - not picklable: not cached
             return fn(*args)
-        sig = (struct, tuple((tuple(getattr(x, "shape", ())), str(getattr(x, "dtype", type(x)))) for x in leaves))
+        sig = (struct, tuple((tuple(getattr(x, "shape", ())), str(getattr(x, "dtype", type(x)))) for x in leaves),
+               bool(jax.config.jax_enable_x64), jax.default_backend())
         if sig not in loaded:
             loaded[sig] = _load_or_export(fn, key, tree, sig, leaves, where)
         exp = loaded[sig]
-        if exp is None:
-            return fn(*args)
-        return jax.tree.unflatten(exp[1], exp[0].call(*leaves))
+        if exp is not None:
+            try:
+                return exp.call(*leaves)
+            except Exception as e:  # noqa: BLE001 - e.g. a program for another platform: trace instead
+                log.debug("export cache: calling the stored program failed (%s); tracing", e)
+                loaded[sig] = None
+        return fn(*args)
 
     return call
 
 
 def _load_or_export(fn, key, tree, sig, leaves, where: Path):
+    """The stored program for (key, sig), or a new one exported and stored; None if export fails.
+
+    The file is named by (key, sig); its first line holds the package hash, so a changed package
+    overwrites the file instead of adding one. Errors raised by ``fn`` while it is traced (bad
+    input) propagate as they are."""
     import jax
     from jax import export
 
-    name = hashlib.sha256(repr((key, sig, bool(jax.config.jax_enable_x64), _package_hash())).encode()).hexdigest()[:32]
-    path = where / f"{name}.bin"
-    out_tree = []
+    from .errors import InputError
+
+    path = where / (hashlib.sha256(repr((key, sig)).encode()).hexdigest()[:32] + ".bin")
+    stamp = _package_hash().encode()
+    try:
+        blob = path.read_bytes()
+        head, _, program = blob.partition(b"\n")
+        if head == stamp:
+            return export.deserialize(bytearray(program))
+    except FileNotFoundError:
+        pass
+    except Exception as e:  # noqa: BLE001 - unreadable or corrupt: export again and overwrite it
+        log.debug("export cache: %s unreadable (%s); exporting again", path, e)
 
     def flat(*xs):
-        out, t = jax.tree.flatten(fn(*jax.tree.unflatten(tree, xs)))
-        out_tree.append(t)
-        return out
+        return fn(*jax.tree.unflatten(tree, xs))
 
     try:
-        if path.exists():  # the serialized program, then the pickled output tree structure
-            blob = path.read_bytes()
-            n = int.from_bytes(blob[:8], "little")
-            return export.deserialize(bytearray(blob[8:8 + n])), pickle.loads(blob[8 + n:])
         shapes = [jax.ShapeDtypeStruct(x.shape, x.dtype) for x in map(jax.numpy.asarray, leaves)]
         exp = export.export(jax.jit(flat))(*shapes)
         program = exp.serialize()
+    except InputError:
+        raise
+    except Exception as e:  # noqa: BLE001 - a program export cannot hold: not cached
+        log.debug("export cache: export failed (%s); tracing as usual", e)
+        return None
+    try:
         where.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_bytes(len(program).to_bytes(8, "little") + bytes(program) + pickle.dumps(out_tree[0]))
-        os.replace(tmp, path)
-        return exp, out_tree[0]
-    except Exception:  # noqa: BLE001 - any trouble: trace as usual
-        return None
+        try:
+            tmp.write_bytes(stamp + b"\n" + bytes(program))
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+    except OSError as e:  # a read-only cache: use the program anyway
+        log.debug("export cache: could not write %s (%s)", path, e)
+    return exp

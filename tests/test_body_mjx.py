@@ -58,6 +58,10 @@ def test_tree_step_matches_mjx_step_in_float64():
     assert all(e <= 1e-11 for e in err_fw.values()), err_fw
     with pytest.raises(ValueError, match="engine='warp'"):
         physics.step(m, *a, engine="warp")
+    other = model.__copy__()
+    other.opt.integrator = 0  # Euler: not what the tree engine computes
+    with pytest.raises(ValueError, match="integrator"):
+        physics.step(mjx().put_model(other), *a)
 
 
 @pytest.mark.parametrize("controllers, tol", [(False, 1e-6), (True, 1e-5)])

@@ -32,6 +32,17 @@ def test_second_wrapper_loads_the_program_without_tracing(tmp_path, monkeypatch)
             np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6)
     _export_cache.cached(jax.jit(make()), ("test", 2))(*args)  # another configuration: another program
     assert len(traces) == 2 and len(list((tmp_path / "export").glob("*.bin"))) == 2
+    # under a transformation the function itself runs: gradients work
+    g = jax.grad(lambda x: _export_cache.cached(jax.jit(make()), ("test", 1))(x, args[1])["s"].sum())(args[0])
+    np.testing.assert_allclose(np.asarray(g), 2.0 * np.cos(np.arange(4.0)), rtol=1e-6)
+    # a file from another package version (its stamp differs) is exported again and overwritten
+    for f in (tmp_path / "export").glob("*.bin"):
+        f.write_bytes(b"old\n" + f.read_bytes().partition(b"\n")[2])
+    n = len(traces)
+    _export_cache.cached(jax.jit(make()), ("test", 1))(*args)
+    assert len(traces) == n + 1 and len(list((tmp_path / "export").glob("*.bin"))) == 2
+    stamps = [f.read_bytes().partition(b"\n")[0] for f in (tmp_path / "export").glob("*.bin")]
+    assert stamps.count(b"old") == 1  # the ("test", 2) program, not called again, keeps its old stamp
 
 
 def test_off_without_the_command_line_switch(monkeypatch):

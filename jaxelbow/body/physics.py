@@ -34,8 +34,10 @@ the same step on the same ``mjx.Model`` (``engine=``):
 ``"mjx"``
     ``mjx.step`` itself: MuJoCo MJX's whole pipeline (what the model file gives MuJoCo).
 
-Only trees of a free root joint and hinges are accepted (``ValueError`` otherwise): what the
-builder makes.
+Only trees of free root joints and hinges, on the ``implicitfast`` integrator, with no actuators,
+tendons, equalities, limits, friction loss, contacts, joint springs or gravity compensation are
+accepted (``ValueError`` naming what is there otherwise): what the builder makes. Fluid forces
+(``opt.density``/``viscosity``/``wind``) are not modelled either; the builder leaves them zero.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -88,6 +91,30 @@ def _key(m):
     return tuple(tuple(int(x) for x in np.asarray(getattr(m, f)).ravel()) for f in
                  ("body_parentid", "body_jntadr", "body_jntnum", "jnt_type", "jnt_qposadr", "jnt_dofadr",
                   "dof_bodyid", "dof_parentid", "body_rootid"))
+
+
+def _check_model(m) -> None:
+    """Refuse what the tree engine does not model (its static settings; ValueError naming it)."""
+    from .._mjx import mjx
+
+    mj = mjx()
+    if m.opt.integrator != mj.IntegratorType.IMPLICITFAST:
+        raise ValueError(f"integrator {m.opt.integrator!r}: the tree engine is MuJoCo's implicitfast step")
+    for name in ("nu", "ntendon", "neq"):
+        if getattr(m, name, 0):
+            raise ValueError(f"{name}={getattr(m, name)}: the tree engine has no actuators, tendons or equalities")
+    off = m.opt.disableflags
+    if not off & mj.DisableBit.CONSTRAINT:
+        for flag in ("CONTACT", "LIMIT", "FRICTIONLOSS"):
+            if not off & getattr(mj.DisableBit, flag) and (flag != "CONTACT" or m.ngeom > 1):
+                raise ValueError(f"{flag.lower()} is enabled: the tree engine has no constraints (disable it in the model)")
+    for flag in ("GRAVITY", "DAMPER"):
+        if off & getattr(mj.DisableBit, flag):
+            raise ValueError(f"{flag.lower()} is disabled in the model: the tree engine always applies it")
+    for name in ("jnt_stiffness", "body_gravcomp"):  # checked where concrete (not traced)
+        x = getattr(m, name, None)
+        if x is not None and not isinstance(x, jax.core.Tracer) and np.any(np.asarray(x) != 0):
+            raise ValueError(f"{name} is nonzero: the tree engine has no joint springs or gravity compensation")
 
 
 @functools.lru_cache(maxsize=16)
@@ -263,6 +290,7 @@ class Posture(NamedTuple):
 def forward(m, qpos, qvel=None) -> Posture:
     """Kinematics, mass matrix (composite rigid bodies) and bias forces (recursive Newton–Euler) of a
     state, by the tree engine: what the rollout needs of ``mjx.forward`` at its start."""
+    _check_model(m)
     tree = _tree_of(_key(m))
     dtype = qpos.dtype
     qvel = jnp.zeros(len(tree.dof_body), dtype) if qvel is None else qvel
@@ -284,6 +312,7 @@ def _gravity(m, dtype):
 
 
 def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
+    _check_model(m)
     tree = _tree_of(_key(m))
     dtype = qpos.dtype
     dt = m.opt.timestep

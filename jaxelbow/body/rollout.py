@@ -404,7 +404,7 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
     # every float in the carry depends on the parameters from the start: under vmap the scans'
     # batching then settles in one pass instead of re-batching their bodies until the carry's batch
     # axes stop changing (tracing took several times longer)
-    tie = sum(0.0 * jnp.asarray(x, dtype) for x in params)
+    tie = sum(0.0 * jnp.where(jnp.isfinite(x), x, 0.0) for x in (jnp.asarray(x, dtype) for x in params))
     c0 = jax.tree.map(lambda x: x + tie.astype(x.dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, c0)
     n_groups = n_settle // S + protocol.n_outputs
     _, outs = jax.lax.scan(group, c0, jnp.arange(n_groups))
