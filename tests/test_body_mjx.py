@@ -1,9 +1,10 @@
 """The occupant's JAX physics step against mjx.step and C MuJoCo, and gradients through the closed
 loop against finite differences.
 
-Step check: jaxelbow.body.physics's tree engine (the rollout's default) against ``mjx.step`` at a
-random state, velocity, joint and body loads and damping, float64, one step; and its ``forward``
-(mass matrix, bias forces, axes) against ``mjx.forward`` / ``mjx.full_m``.
+Step check: jaxelbow.body.physics's tree engine (the rollout's default) against C MuJoCo's
+``mj_step`` at a random state, velocity, joint and body loads and damping, float64, one step; and
+its ``forward`` (mass matrix, bias forces, axes) against ``mj_forward`` / ``mj_fullM``. (Against
+``mjx.step``: benchmarks/body_checks.py runs both engines against C MuJoCo.)
 Engine check (jaxelbow.body.crosscheck): the same model, Δt, integrator and load functions, 1 s of
 1.1 g braking from the seated posture, float64: controllers off (host-evaluated passive torques)
 ≤ 1e-6 m; controllers on (C replays the JAX run's joint torques) ≤ 1e-5 m at every site and step.
@@ -19,49 +20,55 @@ import pytest
 from jaxelbow.body.controller import body_preset
 
 
-def test_tree_step_matches_mjx_step_in_float64():
+def test_tree_step_matches_mujoco_step_in_float64():
+    """One step of the tree engine and its forward() against C MuJoCo's mj_step / mj_forward at a
+    random state (the engine cross-check below runs 1 s of braking, body_checks both engines)."""
+    import mujoco
+
     from jaxelbow._mjx import mjx
     from jaxelbow.body import physics
     from jaxelbow.body.rollout import plant_for
 
     plant = plant_for(None, "driver")
-    model = plant.model
+    model = plant.model.__copy__()
     rng = np.random.default_rng(1)
     q = np.array(plant.qpos0, dtype=float)
     q[7:] += rng.normal(0.0, 0.2, model.nv - 6)
     q[:3] += rng.normal(0.0, 0.1, 3)
     quat = rng.normal(size=4)
     q[3:7] = 1.3 * quat / np.linalg.norm(quat)  # not normalised: both normalise it
+    v, qf = rng.normal(0.0, 1.0, model.nv), rng.normal(0.0, 5.0, model.nv)
     xfrc = rng.normal(0.0, 20.0, (model.nbody, 6))
     xfrc[0] = 0.0
-    args = (q, rng.normal(0.0, 1.0, model.nv), rng.normal(0.0, 5.0, model.nv), xfrc,
-            np.abs(rng.normal(0.5, 0.2, model.nv)))
+    damping = np.abs(rng.normal(0.5, 0.2, model.nv))
+    model.dof_damping[:] = damping
+    d = mujoco.MjData(model)
+    d.qpos[:], d.qvel[:], d.qfrc_applied[:], d.xfrc_applied[:] = q, v, qf, xfrc
+    mujoco.mj_step(model, d)  # its kinematics are those of the state it started from
+    d0 = mujoco.MjData(model)
+    d0.qpos[:], d0.qvel[:] = q, v
+    mujoco.mj_forward(model, d0)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, d0, M)
     with jax.enable_x64(True):
-        mj = mjx()
-        m = mj.put_model(model)
-        a = [jnp.asarray(x) for x in args]
-
-        def both(*a):  # one compilation for everything compared
-            d = mj.forward(m, mj.make_data(m).replace(qpos=a[0], qvel=a[1]))
-            return (physics.step(m, *a, engine="tree"), physics.step(m, *a, engine="mjx"),
-                    physics.forward(m, a[0], a[1]), (mj.full_m(m, d), d.qfrc_bias, d.xaxis[1:], d.site_xpos, d.cvel))
-
-        tree, ref, fw, d = jax.jit(both)(*a)
-        pairs = [("qpos", tree[0], ref[0]), ("qvel", tree[1], ref[1])]
-        pairs += [(f, getattr(tree[2], f), getattr(ref[2], f)) for f in physics.Kinematics._fields]
-        err = {name: float(jnp.max(jnp.abs(x - y))) for name, x, y in pairs}
-        # the start-of-run quantities (physics.forward) against mjx.forward and mjx.full_m
-        mine = (fw.mass_matrix, fw.bias, fw.axes[6:], fw.kin.site_xpos, fw.kin.cvel)
-        err_fw = {name: float(jnp.max(jnp.abs(x - y))) for name, x, y in zip(("M", "bias", "axes", "site_xpos", "cvel"), mine, d)}
-    assert float(jnp.max(jnp.abs(ref[1] - a[1]))) > 1e-3  # the step changed the velocities
+        m = mjx().put_model(model)
+        a = [jnp.asarray(x) for x in (q, v, qf, xfrc, damping)]
+        tree, fw = jax.jit(lambda *a: (physics.step(m, *a), physics.forward(m, a[0], a[1])))(*a)
+    ref = {"qpos": d.qpos, "qvel": d.qvel, "site_xpos": d.site_xpos, "xpos": d.xpos,
+           "xmat": d.xmat.reshape(-1, 3, 3), "xipos": d.xipos, "cvel": d.cvel, "subtree_com": d.subtree_com}
+    mine = {"qpos": tree[0], "qvel": tree[1], **tree[2]._asdict()}
+    err = {k: float(np.max(np.abs(np.asarray(mine[k]) - ref[k]))) for k in ref}
+    err_fw = {k: float(np.max(np.abs(np.asarray(x) - y))) for k, x, y in
+              [("M", fw.mass_matrix, M), ("bias", fw.bias, d0.qfrc_bias), ("axes", fw.axes[6:], d0.xaxis[1:]),
+               ("site_xpos", fw.kin.site_xpos, d0.site_xpos), ("cvel", fw.kin.cvel, d0.cvel)]}
+    assert np.max(np.abs(d.qvel - v)) > 1e-3  # the step changed the velocities
     assert err["qvel"] <= 1e-10 and all(e <= 1e-12 for k, e in err.items() if k != "qvel"), err
     assert all(e <= 1e-11 for e in err_fw.values()), err_fw
     with pytest.raises(ValueError, match="engine='warp'"):
         physics.step(m, *a, engine="warp")
-    other = model.__copy__()
-    other.opt.integrator = 0  # Euler: not what the tree engine computes
+    model.opt.integrator = 0  # Euler: not what the tree engine computes
     with pytest.raises(ValueError, match="integrator"):
-        physics.step(mjx().put_model(other), *a)
+        physics.step(mjx().put_model(model), *a)
 
 
 @pytest.mark.parametrize("controllers, tol", [(False, 1e-6), (True, 1e-5)])

@@ -27,9 +27,10 @@ the same step on the same ``mjx.Model`` (``engine=``):
     v_pre(d) is the velocity of the frame that carries S_d: the preceding DOFs of the chain for a
     hinge, the translation alone for the free joint's rotations (MuJoCo's ``cdof_dot``); the
     bias accelerations start from the world's [0; −g] (gravity).
-    ``tests/test_body_mjx.py`` checks this step against ``mjx.step`` in float64 at random states and
-    loads, and the engine cross-check (jaxelbow.body.crosscheck) runs it against C MuJoCo's
-    ``mj_step``. It is the default because it is faster than ``mjx.step`` on the CPU
+    ``tests/test_body_mjx.py`` checks one step and :func:`forward` against C MuJoCo's ``mj_step`` /
+    ``mj_forward`` in float64 at a random state and loads, and the engine cross-check
+    (jaxelbow.body.crosscheck) runs it against ``mj_step`` over 1 s of braking; it agreed with
+    ``mjx.step`` to 1.8e-13 at a random state (float64, measured once). It is the default because it is faster than ``mjx.step`` on the CPU
     (benchmarks/body_throughput.py, docs/body.md "The physics step").
 ``"mjx"``
     ``mjx.step`` itself: MuJoCo MJX's whole pipeline (what the model file gives MuJoCo).
@@ -283,7 +284,7 @@ class Posture(NamedTuple):
 
     kin: Kinematics
     axes: jnp.ndarray  # (nv, 3) world axis of each DOF's rotation (zero for the free joint's translations)
-    mass_matrix: jnp.ndarray  # (nv, nv) M, armature included (MuJoCo's qM)
+    mass_matrix: jnp.ndarray  # (nv, nv) M, armature included (MuJoCo's mj_fullM)
     bias: jnp.ndarray  # (nv,) qfrc_bias: gravity, Coriolis and centrifugal forces
 
 
