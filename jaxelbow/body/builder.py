@@ -60,8 +60,6 @@ the viewer) is not updated either.
 
 from __future__ import annotations
 
-import functools
-
 import csv
 import math
 from collections.abc import Mapping
@@ -195,7 +193,7 @@ def _layout(subject: BodySubject) -> dict:
             "geom_pos": geom_pos, "geom_size": geom_size}
 
 
-@functools.cache
+@cache
 def _jit_layout():
     return jax.jit(_layout)
 

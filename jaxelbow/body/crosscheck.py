@@ -75,7 +75,7 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
     from .rollout import _per_dof, external_loads
     from .controller import dof_group_index
     from .passive import passive_moment
-    from .physics import of_data
+    from .physics import forward as body_forward
     from .physics import step as body_step
 
     mjx = _mjx()
@@ -118,9 +118,9 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
         qpos, qvel, kin = body_step(m, qpos, qvel, qfrc, xfrc, damping, engine=engine)
         return (qpos, qvel, kin, integ, line), (kin.site_xpos, tau)
 
-    d0 = mjx.forward(m, mjx.make_data(m).replace(qpos=jnp.asarray(plant.qpos0, dtype)))
+    qpos0 = jnp.asarray(plant.qpos0, dtype)
     z = jnp.zeros(len(plant.dofs), dtype)
-    c0 = (d0.qpos, d0.qvel, of_data(d0), z, delay_init((z, z), length))
+    c0 = (qpos0, jnp.zeros(model.nv, dtype), body_forward(m, qpos0, engine=engine).kin, z, delay_init((z, z), length))
     run = jax.jit(lambda c: jax.lax.scan(step, c, jnp.arange(n))[1])
     sites_mjx, taus = (np.asarray(x) for x in run(c0))
 

@@ -288,9 +288,20 @@ class Posture(NamedTuple):
     bias: jnp.ndarray  # (nv,) qfrc_bias: gravity, Coriolis and centrifugal forces
 
 
-def forward(m, qpos, qvel=None) -> Posture:
-    """Kinematics, mass matrix (composite rigid bodies) and bias forces (recursive Newton–Euler) of a
-    state, by the tree engine: what the rollout needs of ``mjx.forward`` at its start."""
+def forward(m, qpos, qvel=None, engine: str = "tree") -> Posture:
+    """Kinematics, mass matrix and bias forces of a state: what the rollout needs of
+    ``mjx.forward`` at its start. ``engine="tree"``: composite rigid bodies and recursive
+    Newton–Euler on the tree; ``"mjx"``: ``mjx.forward`` and ``mjx.full_m``."""
+    if engine == "mjx":
+        from .._mjx import mjx
+
+        mj = mjx()
+        qvel = jnp.zeros(m.nv, qpos.dtype) if qvel is None else qvel
+        d = mj.forward(m, mj.make_data(m).replace(qpos=qpos, qvel=qvel))
+        return Posture(of_data(d), jnp.concatenate([jnp.zeros((6, 3), d.xaxis.dtype), d.xaxis[1:]]),
+                       mj.full_m(m, d), d.qfrc_bias)
+    if engine != "tree":
+        raise ValueError(f"engine={engine!r}; valid: {', '.join(ENGINES)}")
     _check_model(m)
     tree = _tree_of(_key(m))
     dtype = qpos.dtype

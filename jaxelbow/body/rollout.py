@@ -265,13 +265,8 @@ class _Carry(NamedTuple):
 def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passive, m, stick: bool = False):
     """One parameter set: the settling phase, then the record, in one scan (one compiled
     physics step). Returns the BodyOutputs fields but time, on the output grid from the record's start."""
-    from .._mjx import mjx
-
-    mjx = mjx()
-
     from .passive import passive_moment
     from .physics import forward as body_forward
-    from .physics import of_data
     from .physics import step as body_step
     from .restraints import place
     from .scenario import pulse_from_scenario
@@ -290,12 +285,8 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
     sites = plant.site_ids
 
     qpos0 = jnp.asarray(plant.qpos0, dtype)
-    if protocol.engine == "tree":  # the reference posture by the step's own engine (jaxelbow.body.physics)
-        at0 = body_forward(m, qpos0)
-        kin0, jnt_axis, M, bias0 = at0.kin, at0.axes[6:], at0.mass_matrix, at0.bias
-    else:
-        d = mjx.forward(m, mjx.make_data(m).replace(qpos=qpos0))
-        kin0, jnt_axis, M, bias0 = of_data(d), d.xaxis[1:], mjx.full_m(m, d), d.qfrc_bias
+    at0 = body_forward(m, qpos0, engine=protocol.engine)  # the reference posture, by the step's own engine
+    kin0, jnt_axis, M, bias0 = at0.kin, at0.axes[6:], at0.mass_matrix, at0.bias
     qvel0 = jnp.zeros(m.nv, dtype)
     R = place(plant.restraints, plant.model, kin0.site_xpos)
     # jnt_axis (30, 3): world axes of the joint DOFs at the reference posture
