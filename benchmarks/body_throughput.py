@@ -135,8 +135,10 @@ def main():
     print(f"plain MJX: {mjx_rate:.3g} set-steps/s ({run:.2f} s, compile {first - run:.1f} s)", flush=True)
 
     # (a) jaxelbow's tree step (jaxelbow.body.physics, the rollout's default engine), same loop
+    from jaxelbow.body.physics import device_model
     from jaxelbow.body.physics import step as tree_step
 
+    tm = device_model(model)  # float32 (x64 off)
     damping = jnp.asarray(model.dof_damping, jnp.float32)
     xfrc0 = jnp.zeros((model.nbody, 6), jnp.float32)
 
@@ -144,7 +146,7 @@ def main():
         c = (jnp.asarray(model.key_qpos[0], jnp.float32), jnp.zeros(model.nv, jnp.float32))
 
         def step(c, _):
-            return tree_step(m, c[0], c[1], t, xfrc0, damping)[:2], None
+            return tree_step(tm, c[0], c[1], t, xfrc0, damping)[:2], None
 
         return jax.lax.scan(step, c, None, length=STEPS)[0][0]
 
@@ -191,7 +193,7 @@ def main():
     subjects = BodySubject(*(jnp.asarray(float(v)) for v in DEFAULT_BODY_SUBJECT))
 
     def loss(q):
-        return jnp.sum(jnp.max(fwd(q, subjects, passive, plant.mjx_model)[0][:, :, 0, 0], axis=1))
+        return jnp.sum(jnp.max(fwd(q, subjects, passive, plant.device_model())[0][:, :, 0, 0], axis=1))
 
     grad = jax.jit(jax.grad(loss))
     floss = jax.jit(loss)

@@ -51,9 +51,18 @@ def test_tree_step_matches_mujoco_step_in_float64():
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, d0, M)
     with jax.enable_x64(True):
-        m = mjx().put_model(model)
+        m = physics.device_model(model)  # the rollout's TreeModel
         a = [jnp.asarray(x) for x in (q, v, qf, xfrc, damping)]
         tree, fw = jax.jit(lambda *a: (physics.step(m, *a), physics.forward(m, a[0], a[1])))(*a)
+        # the TreeModel holds the mjx.Model's values; an mjx.Model passed as an argument (every array
+        # traced: no constants folded) gives the same step
+        mm = mjx().put_model(model)
+        assert all(np.array_equal(np.asarray(getattr(m, k)), np.asarray(getattr(mm, k)))
+                   for k in physics._ARRAYS + physics._STRUCTURE + physics._COUNTS + physics._CONSTANTS)
+        assert float(m.opt.timestep) == float(mm.opt.timestep) and int(m.opt.disableflags) == int(mm.opt.disableflags)
+        traced = jax.jit(physics.step)(mm, *a)
+        assert max(float(np.max(np.abs(np.asarray(x) - np.asarray(y)))) for x, y in
+                   zip(jax.tree.leaves(traced), jax.tree.leaves(tree))) <= 1e-12
     ref = {"qpos": d.qpos, "qvel": d.qvel, "site_xpos": d.site_xpos, "xpos": d.xpos,
            "xmat": d.xmat.reshape(-1, 3, 3), "xipos": d.xipos, "cvel": d.cvel, "subtree_com": d.subtree_com}
     mine = {"qpos": tree[0], "qvel": tree[1], **tree[2]._asdict()}
@@ -67,6 +76,8 @@ def test_tree_step_matches_mujoco_step_in_float64():
     with pytest.raises(ValueError, match="engine='warp'"):
         physics.step(m, *a, engine="warp")
     model.opt.integrator = 0  # Euler: not what the tree engine computes
+    with pytest.raises(ValueError, match="integrator"):
+        physics.device_model(model)
     with pytest.raises(ValueError, match="integrator"):
         physics.step(mjx().put_model(model), *a)
 
@@ -107,7 +118,7 @@ def test_head_peak_gradient_matches_finite_differences():
         def head_peak(x):
             p = base._replace(**{n: x[i] for i, n in enumerate(names)})
             p = type(p)(*(jnp.asarray(v, jnp.float64) for v in p))
-            return jnp.max(run(p, subject, passive, plant.mjx_model)[0][:, 0, 0])
+            return jnp.max(run(p, subject, passive, plant.device_model())[0][:, 0, 0])
 
         def primal_and_tangent(x, t):
             return jax.jvp(head_peak, (x,), (t,))

@@ -149,3 +149,34 @@ def test_importing_mjx_leaves_stdout_clean():
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout == "{}\n"
+
+
+def test_tree_engine_runs_without_importing_mjx():
+    """The default engine's model (physics.TreeModel), its step and forward() need no
+    ``mujoco.mjx`` (its import is about 1.2 s of every command-line call), and the model's pickled
+    structure (what the export cache names its files by) is the same in every process."""
+    import subprocess
+    import sys
+
+    code = ("import sys, jax, jax.numpy as jnp\n"
+            "from jaxelbow.body import physics\n"
+            "from jaxelbow.body.rollout import plant_for\n"
+            "p = plant_for(None, 'driver')\n"
+            "m = p.device_model()\n"
+            "q = jnp.asarray(p.qpos0, jnp.float32)\n"
+            "z = jnp.zeros(m.nv)\n"
+            "jax.eval_shape(lambda q: physics.step(m, q, z, z, jnp.zeros((len(m.body_mass), 6)), z), q)\n"
+            "jax.eval_shape(lambda q: physics.forward(m, q), q)\n"
+            "import hashlib, pickle\n"
+            "print(type(m).__name__, 'mujoco.mjx' in sys.modules,"
+            " hashlib.sha256(pickle.dumps(jax.tree.structure(m))).hexdigest())\n")
+    import os
+
+    outs = []
+    for seed in ("1", "2"):  # str/bytes hashes differ between these processes
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                           env={**os.environ, "PYTHONHASHSEED": seed})
+        assert r.returncode == 0, r.stderr
+        outs.append(r.stdout.split())
+    assert outs[0][:2] == ["TreeModel", "False"], outs[0]
+    assert outs[0][2] == outs[1][2]

@@ -50,7 +50,7 @@ Initial posture: :func:`posture_qpos` reads ``data/body/posture.csv`` (``driver`
 ``ref`` stays 0: qpos angles are measured from the standing reference.
 
 Batching subjects: :func:`subject_fields` recomputes, in JAX, every field of the compiled model that
-the builder derives from stature, mass and sex, so ``mjx_model.replace(**subject_fields(model, s))``
+the builder derives from stature, mass and sex, so ``device_model.replace(**subject_fields(model, s))``
 under ``jax.vmap`` gives the physics of :func:`build_model` (s) without recompiling. Limits: the
 compiler-derived constraint weights (``body_invweight0``, ``dof_invweight0``), the diagonal
 ``dof_M0`` at qpos0 and the C-only ``dof_length`` are left at the compiled subject's values: MJX uses
@@ -405,13 +405,13 @@ def _names(model, obj, n):
 
 
 def subject_fields(model: mujoco.MjModel, subject: BodySubject) -> dict[str, jnp.ndarray]:
-    """The ``mjx.Model`` fields of ``model`` that depend on the subject, recomputed in JAX for ``subject``.
+    """The device-model fields (TreeModel or mjx.Model) of ``model`` that depend on the subject, recomputed in JAX for ``subject``.
 
     Returns ``body_mass``, ``body_subtreemass`` (..., nbody), ``body_inertia``, ``body_ipos``, ``body_pos``
     (..., nbody, 3), ``site_pos`` (..., nsite, 3), ``geom_pos``, ``geom_size`` (..., ngeom, 3),
     ``geom_rbound`` (..., ngeom) and ``geom_aabb`` (..., ngeom, 6), with leading batch axes when the
     subject is batched; entries that belong to no segment (the world) keep ``model``'s values.
-    ``mjx_model.replace(**subject_fields(model, s))`` equals ``mjx.put_model(build_model(s))`` in these
+    ``device_model.replace(**subject_fields(model, s))`` (a TreeModel or an mjx.Model, jaxelbow.body.physics) equals the device model of ``build_model(s)`` in these
     fields. jnp-traceable; assumes a valid subject.
     """
     key = (_names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody), _names(model, mujoco.mjtObj.mjOBJ_SITE, model.nsite),

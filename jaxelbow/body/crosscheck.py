@@ -69,16 +69,15 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
     import jax.numpy as jnp
     import mujoco
 
-    from .._mjx import mjx as _mjx
     from ..control import delay_init, delay_lag, delay_length, delay_push, delay_read, pid_torque
     from .controller import body_preset
     from .rollout import _per_dof, external_loads
     from .controller import dof_group_index
     from .passive import passive_moment
+    from .physics import device_model
     from .physics import forward as body_forward
     from .physics import step as body_step
 
-    mjx = _mjx()
     dtype = jnp.zeros(()).dtype
     plant, sc, passive, model, tau_g, loads, c_imp = _setup(subject, scenario, occupant, duration, dtype)
     dt = sc.dt_s
@@ -97,7 +96,7 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
     def joint_torque(q, qd):
         return tau_g_j + passive_moment(q, qd, pas) + c_imp_j * qd  # the implicit part is MuJoCo's
 
-    m = mjx.put_model(model)
+    m = device_model(model, engine)  # what the rollout gives each engine (a TreeModel or an mjx.Model)
 
     damping = jnp.asarray(model.dof_damping, dtype)
 

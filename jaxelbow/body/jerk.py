@@ -64,9 +64,9 @@ class JerkPlant:
     @property
     def mjx_model(self):
         """The MJX model in the current default float width (float64 under ``jax.enable_x64``)."""
-        from .._mjx import put_model_cached
+        from .physics import device_model_cached
 
-        return put_model_cached(self, self.model)
+        return device_model_cached(self, self.model, "mjx")
 
 
 _PLANTS: dict = {}

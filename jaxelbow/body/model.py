@@ -122,9 +122,9 @@ class BodyModel:
         run = _compiled(plant, protocol, True, per_subject=per_subject)
         n, chunk = flat[0].shape[0], execution.chunk_size
         if n <= chunk:
-            outs = run(flat, subj, passive, plant.mjx_model)
+            outs = run(flat, subj, passive, plant.device_model(protocol.engine))
         else:
-            outs = _chunked(plant, protocol, chunk, per_subject)(flat, subj, passive, plant.mjx_model)
+            outs = _chunked(plant, protocol, chunk, per_subject)(flat, subj, passive, plant.device_model(protocol.engine))
         return {k: v.reshape(shape + v.shape[1:]) for k, v in _channels(outs).items()}
 
     # --- what sweeps need besides the core interface (jaxelbow.model)

@@ -4,7 +4,7 @@ The occupant (``jaxelbow.body.builder``) is a kinematic tree: a free pelvis and 
 contacts, constraints, tendons, actuators or sensors (all disabled or absent). Its loads are
 ``qfrc_applied``/``xfrc_applied`` (jaxelbow.body.restraints, .scenario) and its only MuJoCo passive
 force is the joint damping that the ``implicitfast`` integrator treats implicitly. Two engines run
-the same step on the same ``mjx.Model`` (``engine=``):
+the same step (``engine=``), each on the model :func:`device_model` makes of the ``mujoco.MjModel``:
 
 ``"tree"`` (default)
     MuJoCo's equations for such a tree, written as dense masked products over the ancestry of its
@@ -32,8 +32,14 @@ the same step on the same ``mjx.Model`` (``engine=``):
     (jaxelbow.body.crosscheck) runs it against ``mj_step`` over 1 s of braking; it agreed with
     ``mjx.step`` to 1.8e-13 at a random state (float64, measured once). It is the default because it is faster than ``mjx.step`` on the CPU
     (benchmarks/body_throughput.py, docs/body.md "The physics step").
+    Its model is a :class:`TreeModel` (no MuJoCo MJX import): the subject-dependent arrays are
+    leaves, the joint axes and anchors, fixed body rotations and qpos0 static, so each hinge's
+    rotation is its angle's sine and cosine times constant matrices (op count of one step
+    5 861 → 2 764, the closed loop's XLA compile about halved: docs/body.md). An ``mjx.Model``
+    works too (its arrays traced: the longer program).
 ``"mjx"``
-    ``mjx.step`` itself: MuJoCo MJX's whole pipeline (what the model file gives MuJoCo).
+    ``mjx.step`` itself on an ``mjx.Model``: MuJoCo MJX's whole pipeline (what the model file gives
+    MuJoCo).
 
 Only trees of free root joints and hinges, on the ``implicitfast`` integrator, with no actuators,
 tendons, equalities, limits, friction loss, contacts, joint springs or gravity compensation are
@@ -43,18 +49,160 @@ accepted (``ValueError`` naming what is there otherwise): what the builder makes
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import hashlib
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["ENGINES", "Kinematics", "Posture", "step", "forward", "of_data"]
+__all__ = ["ENGINES", "Kinematics", "Posture", "TreeModel", "device_model", "device_model_cached", "step", "forward", "of_data"]
 
 ENGINES = ("tree", "mjx")
 
 _FREE, _HINGE = 0, 3  # mjtJoint
+
+_STRUCTURE = ("body_parentid", "body_jntadr", "body_jntnum", "jnt_type", "jnt_qposadr", "jnt_dofadr",
+              "dof_bodyid", "dof_parentid", "body_rootid", "site_bodyid")
+_ARRAYS = ("body_pos", "body_ipos", "body_mass", "body_subtreemass", "body_inertia", "dof_armature", "dof_damping",
+           "site_pos", "geom_pos", "geom_size", "geom_rbound", "geom_aabb")
+#: arrays that no subject changes (jaxelbow.body.builder.subject_fields), static in a TreeModel: the
+#: step's joint rotations and axes then fold into constants (fewer ops to compile)
+_CONSTANTS = ("body_quat", "body_iquat", "jnt_pos", "jnt_axis", "qpos0")
+_COUNTS = ("nv", "ngeom", "nu", "ntendon", "neq")
+
+
+@functools.partial(jax.tree_util.register_dataclass, data_fields=["timestep", "gravity"],
+                   meta_fields=["integrator", "disableflags"])
+@dataclasses.dataclass(frozen=True)
+class TreeOpt:
+    """The options the tree engine reads (``mjx.Model.opt`` names)."""
+
+    timestep: jnp.ndarray
+    gravity: jnp.ndarray
+    integrator: int
+    disableflags: int
+
+    def replace(self, **changes) -> TreeOpt:
+        return dataclasses.replace(self, **changes)
+
+
+class _Static:
+    """A numpy array as a static pytree field: hashable, compared by content."""
+
+    __slots__ = ("array", "_hash")
+
+    def __init__(self, array):
+        self.array = np.array(array, dtype=float)
+        self.array.setflags(write=False)
+        # from a digest, not hash(bytes) (randomised per process): the export cache names its
+        # files by the pickled argument structure, which holds these
+        digest = hashlib.sha256(repr(self.array.shape).encode() + self.array.tobytes()).digest()
+        self._hash = int.from_bytes(digest[:8], "little")
+
+    def __reduce__(self):
+        return (_Static, (self.array,))
+
+    def __array__(self, dtype=None, copy=None):
+        return self.array if dtype is None else self.array.astype(dtype)
+
+    def __getitem__(self, i):
+        return self.array[i]
+
+    @property
+    def shape(self):
+        return self.array.shape
+
+    def __hash__(self):
+        return self._hash
+
+    def __eq__(self, other):
+        return isinstance(other, _Static) and self._hash == other._hash and np.array_equal(self.array, other.array)
+
+    def __repr__(self):
+        return f"_Static(shape={self.array.shape})"
+
+
+def _concrete(x, dtype):
+    """``x`` as a numpy array when it is not traced (a static field, or an mjx.Model closed over),
+    else None."""
+    return None if isinstance(x, jax.core.Tracer) else np.asarray(x, dtype)
+
+
+@functools.partial(jax.tree_util.register_dataclass, data_fields=["opt", *_ARRAYS],
+                   meta_fields=[*_COUNTS, *_STRUCTURE, *_CONSTANTS])
+@dataclasses.dataclass(frozen=True)
+class TreeModel:
+    """What the tree engine reads of a model, as a pytree (``mjx.Model`` names): the arrays that
+    vary with the subject or the options are leaves (``replace`` them inside a trace, as for an
+    ``mjx.Model``); the tree's structure and the arrays no subject changes (joint axes and anchors,
+    fixed body rotations, qpos0) are static. Built by :func:`device_model`; it spares the
+    tree engine MuJoCo MJX's import (about 1.2 s of a command-line call). The tree engine also
+    accepts an ``mjx.Model``."""
+
+    opt: TreeOpt
+    body_pos: jnp.ndarray
+    body_ipos: jnp.ndarray
+    body_mass: jnp.ndarray
+    body_subtreemass: jnp.ndarray
+    body_inertia: jnp.ndarray
+    dof_armature: jnp.ndarray
+    dof_damping: jnp.ndarray
+    site_pos: jnp.ndarray
+    geom_pos: jnp.ndarray
+    geom_size: jnp.ndarray
+    geom_rbound: jnp.ndarray
+    geom_aabb: jnp.ndarray
+    nv: int
+    ngeom: int
+    nu: int
+    ntendon: int
+    neq: int
+    body_parentid: tuple
+    body_jntadr: tuple
+    body_jntnum: tuple
+    jnt_type: tuple
+    jnt_qposadr: tuple
+    jnt_dofadr: tuple
+    dof_bodyid: tuple
+    dof_parentid: tuple
+    body_rootid: tuple
+    site_bodyid: tuple
+    body_quat: _Static
+    body_iquat: _Static
+    jnt_pos: _Static
+    jnt_axis: _Static
+    qpos0: _Static
+
+    def replace(self, **changes) -> TreeModel:
+        return dataclasses.replace(self, **changes)
+
+
+def device_model(model, engine: str = "tree"):
+    """The model a step of ``engine`` takes, from a ``mujoco.MjModel``, in the current default float
+    width (float64 under ``jax.enable_x64``): a :class:`TreeModel` for ``"tree"`` (checked here:
+    ValueError naming what the engine does not model), ``mjx.put_model(model)`` for ``"mjx"``."""
+    if engine == "mjx":
+        from .._mjx import mjx
+
+        return mjx().put_model(model)
+    if engine != "tree":
+        raise ValueError(f"engine={engine!r}; valid: {', '.join(ENGINES)}")
+    for name in ("jnt_stiffness", "body_gravcomp"):
+        if np.any(np.asarray(getattr(model, name)) != 0):
+            raise ValueError(f"{name} is nonzero: the tree engine has no joint springs or gravity compensation")
+    f = jnp.result_type(float)
+    opt = TreeOpt(jnp.asarray(model.opt.timestep, f), jnp.asarray(model.opt.gravity, f),
+                  int(model.opt.integrator), int(model.opt.disableflags))
+    tm = TreeModel(opt=opt, **{k: jnp.asarray(getattr(model, k), f) for k in _ARRAYS},
+                   **{k: int(getattr(model, k)) for k in _COUNTS},
+                   **{k: tuple(int(x) for x in np.asarray(getattr(model, k)).ravel()) for k in _STRUCTURE},
+                   **{k: _Static(getattr(model, k)) for k in _CONSTANTS})
+    _check_model(tm)
+    _tree_of(_key(tm))  # the structure's checks
+    return tm
 
 
 class Kinematics(NamedTuple):
@@ -94,23 +242,36 @@ def _key(m):
                   "dof_bodyid", "dof_parentid", "body_rootid"))
 
 
+def device_model_cached(owner, model, engine: str = "tree"):
+    """:func:`device_model` of ``model``, built once per engine and float width and kept in
+    ``owner.__dict__`` (a frozen dataclass may hold it); concrete arrays even when first asked for
+    inside a trace."""
+    key = (engine, bool(jax.config.jax_enable_x64))
+    cache = owner.__dict__.setdefault("_device_models", {})
+    if key not in cache:
+        with jax.ensure_compile_time_eval():
+            cache[key] = device_model(model, engine)
+    return cache[key]
+
+
 def _check_model(m) -> None:
     """Refuse what the tree engine does not model (its static settings; ValueError naming it)."""
-    from .._mjx import mjx
+    import mujoco
 
-    mj = mjx()
-    if m.opt.integrator != mj.IntegratorType.IMPLICITFAST:
+    if int(m.opt.integrator) != int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST):
         raise ValueError(f"integrator {m.opt.integrator!r}: the tree engine is MuJoCo's implicitfast step")
     for name in ("nu", "ntendon", "neq"):
         if getattr(m, name, 0):
             raise ValueError(f"{name}={getattr(m, name)}: the tree engine has no actuators, tendons or equalities")
-    off = m.opt.disableflags
-    if not off & mj.DisableBit.CONSTRAINT:
+    off = int(m.opt.disableflags)
+    bit = {f: int(getattr(mujoco.mjtDisableBit, f"mjDSBL_{f}")) for f in
+           ("CONSTRAINT", "CONTACT", "LIMIT", "FRICTIONLOSS", "GRAVITY", "DAMPER")}
+    if not off & bit["CONSTRAINT"]:
         for flag in ("CONTACT", "LIMIT", "FRICTIONLOSS"):
-            if not off & getattr(mj.DisableBit, flag) and (flag != "CONTACT" or m.ngeom > 1):
+            if not off & bit[flag] and (flag != "CONTACT" or m.ngeom > 1):
                 raise ValueError(f"{flag.lower()} is enabled: the tree engine has no constraints (disable it in the model)")
     for flag in ("GRAVITY", "DAMPER"):
-        if off & getattr(mj.DisableBit, flag):
+        if off & bit[flag]:
             raise ValueError(f"{flag.lower()} is disabled in the model: the tree engine always applies it")
     for name in ("jnt_stiffness", "body_gravcomp"):  # checked where concrete (not traced)
         x = getattr(m, name, None)
@@ -169,12 +330,13 @@ def _tree_of(key) -> _Tree:
                  tuple(int(x) for x in dof_parent), link)
 
 
-def _quat_mat(q):
+def _quat_mat(q, xp=jnp):
+    """Rotation matrices of quaternions (w, x, y, z); ``xp=np`` for constants."""
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return jnp.stack([
-        jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+    return xp.stack([
+        xp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        xp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        xp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
 
 
 def _skew(a):
@@ -194,43 +356,69 @@ def _quat_mul(p, q):
     return jnp.concatenate([jnp.array([w1 * w2 - v1 @ v2]), w1 * v2 + w2 * v1 + jnp.cross(v1, v2)])
 
 
+def _hinge_rotation(axis, angle):
+    """Rodrigues' rotation about ``axis`` (numpy: a constant, so only the angle's terms are traced)."""
+    if isinstance(axis, np.ndarray):
+        K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]], axis.dtype)
+        return np.eye(3, dtype=axis.dtype) + jnp.sin(angle) * K + (1.0 - jnp.cos(angle)) * (K @ K)
+    return _axis_angle_mat(axis, angle)
+
+
+def _rotate(R, a):
+    """R a; a column of R (signed) when ``a`` is a constant coordinate axis."""
+    if isinstance(a, np.ndarray) and np.count_nonzero(a) == 1:
+        k = int(np.flatnonzero(a)[0])
+        return R[:, k] * a[k]
+    return R @ a
+
+
 def _frames(m, tree: _Tree, qpos):
-    """Body frames (xpos, xmat) and each DOF's axis and anchor in world coordinates."""
+    """Body frames (xpos, xmat) and each DOF's motion axis S (nv, 6) in world coordinates: the chain
+    body by body, the axes' spatial form for all DOFs at once. Joint axes and anchors, fixed body
+    rotations and qpos0 are folded in as constants where the model holds them concretely (a
+    TreeModel). (Computing all hinges' rotations at once and slicing them cut the op count but ran
+    15-25 % slower under vmap on the CPU; so did elementwise 3×3 products instead of dot_general.)"""
     dtype = qpos.dtype
     nv = len(tree.dof_body)
+    eye = jnp.eye(3, dtype=dtype)
+    c = {k: _concrete(getattr(m, k), dtype) for k in ("jnt_axis", "jnt_pos", "body_quat", "qpos0")}
+    jnt_axis = m.jnt_axis if c["jnt_axis"] is None else c["jnt_axis"]
+    jnt_pos = m.jnt_pos if c["jnt_pos"] is None else c["jnt_pos"]
+    qpos0 = m.qpos0 if c["qpos0"] is None else c["qpos0"]
+    if c["body_quat"] is None:
+        body_rot = [None] + [_quat_mat(m.body_quat[b]) for b in range(1, len(tree.bodies) + 1)]
+    else:
+        q = c["body_quat"] / np.linalg.norm(c["body_quat"], axis=-1, keepdims=True)
+        body_rot = list(np.asarray(_quat_mat(q, np), dtype))
     xpos = [jnp.zeros(3, dtype)]
-    xmat = [jnp.eye(3, dtype=dtype)]
-    axes, anchors = [None] * nv, [None] * nv
+    xmat = [eye]
+    axes = [jnp.zeros(3, dtype)] * nv
+    anchors = [jnp.zeros(3, dtype)] * nv
+    trans = np.zeros((nv, 6))  # the free joints' translations: [0; e_k]
     for b, (p, joints) in enumerate(tree.bodies, start=1):
         if joints and joints[0][0] == _FREE:
             _, _, qa, da = joints[0]
             x = qpos[qa:qa + 3]
             quat = qpos[qa + 3:qa + 7]
             R = _quat_mat(quat / jnp.linalg.norm(quat))
-            for k in range(3):
-                axes[da + k], anchors[da + k] = None, None  # translations: [0; e_k]
+            trans[da:da + 3, 3:] = np.eye(3)
+            for k in range(3):  # rotations: the body's axes through its origin
                 axes[da + 3 + k], anchors[da + 3 + k] = R[:, k], x
             joints = joints[1:]
         else:
             x = xpos[p] + xmat[p] @ m.body_pos[b]
-            R = xmat[p] @ _quat_mat(m.body_quat[b])
+            R = xmat[p] @ body_rot[b]
         for _, j, qa, da in joints:
-            anchor = x + R @ m.jnt_pos[j]
-            axes[da], anchors[da] = R @ m.jnt_axis[j], anchor
-            R = R @ _axis_angle_mat(m.jnt_axis[j], qpos[qa] - m.qpos0[qa])
-            x = anchor - R @ m.jnt_pos[j]
+            at_origin = isinstance(jnt_pos, np.ndarray) and not jnt_pos[j].any()
+            anchor = x if at_origin else x + R @ jnt_pos[j]
+            axes[da], anchors[da] = _rotate(R, jnt_axis[j]), anchor
+            R = R @ _hinge_rotation(jnt_axis[j], qpos[qa] - qpos0[qa])
+            x = anchor if at_origin else anchor - R @ jnt_pos[j]
         xpos.append(x)
         xmat.append(R)
-    eye = jnp.eye(3, dtype=dtype)
-    S = []
-    free_k = 0
-    for d in range(nv):
-        if axes[d] is None:  # a free joint's translation, world axes in order
-            S.append(jnp.concatenate([jnp.zeros(3, dtype), eye[free_k % 3]]))
-            free_k += 1
-        else:
-            S.append(jnp.concatenate([axes[d], jnp.cross(anchors[d], axes[d])]))
-    return jnp.stack(xpos), jnp.stack(xmat), jnp.stack(S)
+    A, C = jnp.stack(axes), jnp.stack(anchors)
+    S = jnp.concatenate([A, jnp.cross(C, A)], -1) + jnp.asarray(trans, dtype)
+    return jnp.stack(xpos), jnp.stack(xmat), S
 
 
 def _cross_motion(v, u):
@@ -255,9 +443,12 @@ def _state(m, tree: _Tree, qpos, qvel) -> _State:
     """Kinematics, DOF axes, inertias and velocities of a state (everything but the dynamics)."""
     dtype = qpos.dtype
     xpos, xmat, S = _frames(m, tree, qpos)
-    ximat = xmat @ _quat_mat(m.body_iquat)
+    iquat = _concrete(m.body_iquat, dtype)
+    ximat = xmat @ (_quat_mat(m.body_iquat) if iquat is None else
+                    _quat_mat(iquat / np.linalg.norm(iquat, axis=-1, keepdims=True), np).astype(dtype))
     xipos = xpos + jnp.einsum("bij,bj->bi", xmat, m.body_ipos)
-    site_xpos = xpos[m.site_bodyid] + jnp.einsum("sij,sj->si", xmat[m.site_bodyid], m.site_pos)
+    sb = np.asarray(m.site_bodyid, np.int32)
+    site_xpos = xpos[sb] + jnp.einsum("sij,sj->si", xmat[sb], m.site_pos)
     mass = m.body_mass
     sub = jnp.asarray(tree.subtree, dtype)
     sub_mass = sub @ mass
@@ -335,29 +526,34 @@ def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
     link = jnp.asarray(tree.link, dtype)  # (nv, nbody): which DOF's link carries each body
     IA = list(jnp.einsum("db,bij->dij", link, I6))
     pA = list(link @ p_body)
-    tau = qfrc_applied - damping * qvel
-    diag = m.dof_armature + dt * damping  # implicitfast: (M + Δt·D) q̈ = f
+    tau = list(qfrc_applied - damping * qvel)
+    diag = list(m.dof_armature + dt * damping)  # implicitfast: (M + Δt·D) q̈ = f
     nv = len(tree.dof_body)
+    Sd, cd = list(S), list(c)  # one slice per DOF, used by both passes
     U, Dd, u = [None] * nv, [None] * nv, [None] * nv
     for d in range(nv - 1, -1, -1):  # articulated inertias, leaves to root
-        U[d] = IA[d] @ S[d]
-        Dd[d] = S[d] @ U[d] + diag[d]
-        u[d] = tau[d] - S[d] @ pA[d]
+        U[d] = IA[d] @ Sd[d]
+        Dd[d] = Sd[d] @ U[d] + diag[d]
+        u[d] = tau[d] - Sd[d] @ pA[d]
         par = tree.dof_parent[d]
         if par >= 0:
-            Ia = IA[d] - jnp.outer(U[d], U[d] / Dd[d])
+            Ud = U[d] / Dd[d]
+            Ia = IA[d] - jnp.outer(U[d], Ud)
             IA[par] = IA[par] + Ia
-            pA[par] = pA[par] + pA[d] + Ia @ c[d] + U[d] * (u[d] / Dd[d])
+            pA[par] = pA[par] + pA[d] + Ia @ cd[d] + Ud * u[d]
     a_g = _gravity(m, dtype)
     acc, qacc = [None] * nv, [None] * nv
     for d in range(nv):  # accelerations, root to leaves
         par = tree.dof_parent[d]
-        a = (a_g if par < 0 else acc[par]) + c[d]
+        a = (a_g if par < 0 else acc[par]) + cd[d]
         qacc[d] = (u[d] - U[d] @ a) / Dd[d]
-        acc[d] = a + S[d] * qacc[d]
+        acc[d] = a + Sd[d] * qacc[d]
     qacc = jnp.stack(qacc)
     qvel_new = qvel + dt * qacc
 
+    # positions: hinges add Δt q̇' (one scatter for all); a free joint's quaternion rotates by its
+    # body-frame angular velocity
+    hinge_q, hinge_d = [], []
     qpos_new = qpos + 0.0
     for _, joints in tree.bodies:
         for t, _, qa, da in joints:
@@ -373,7 +569,10 @@ def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
                 quat = quat / jnp.linalg.norm(quat)
                 qpos_new = qpos_new.at[qa:qa + 3].add(dt * qvel_new[da:da + 3]).at[qa + 3:qa + 7].set(quat)
             else:
-                qpos_new = qpos_new.at[qa].add(dt * qvel_new[da])
+                hinge_q.append(qa)
+                hinge_d.append(da)
+    if hinge_q:
+        qpos_new = qpos_new.at[np.array(hinge_q)].add(dt * qvel_new[np.array(hinge_d)])
 
     return qpos_new, qvel_new, st.kin
 

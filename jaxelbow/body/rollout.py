@@ -168,12 +168,13 @@ class BodyPlant:
     dofs: tuple[str, ...]
     restraints: tuple = field(default=())
 
-    @property
-    def mjx_model(self):
-        """The MJX model in the current default float width (float64 under ``jax.enable_x64``)."""
-        from .._mjx import put_model_cached
+    def device_model(self, engine: str = "tree"):
+        """The model the physics step of ``engine`` takes (jaxelbow.body.physics.device_model: a
+        TreeModel, or an mjx.Model), in the current default float width (float64 under
+        ``jax.enable_x64``), built once."""
+        from .physics import device_model_cached
 
-        return put_model_cached(self, self.model)
+        return device_model_cached(self, self.model, engine)
 
     @cached_property
     def body_ids(self) -> dict:
@@ -503,7 +504,7 @@ def simulate(params=None, protocol: BodyProtocol = BodyProtocol(), *, subject=No
     per_subject = any(x.ndim for x in s_leaves)  # else one subject for the whole batch (not per lane)
     s = BodySubject(*((jnp.broadcast_to(x, shape) if per_subject else x) for x in s_leaves))
     run = _compiled(plant, protocol, bool(shape), save == "trajectory", per_subject=per_subject)
-    pts, head, torso, qs, tau, belt, stick = run(p, s, passive, plant.mjx_model)
+    pts, head, torso, qs, tau, belt, stick = run(p, s, passive, plant.device_model(protocol.engine))
     return BodyOutputs(protocol.times(), pts, head, torso, qs, tau, belt, stick)
 
 
@@ -527,9 +528,9 @@ def _validate(params: BodyParams, protocol: BodyProtocol) -> None:
 
 
 def _compiled(plant, protocol, batched, stick=False, per_subject=True):
-    """``run(params, subject, passive, mjx_model)``, jitted (vmapped over params, and over the subject
+    """``run(params, subject, passive, device_model)``, jitted (vmapped over params, and over the subject
     too when ``per_subject``, when ``batched``): one compilation per occupant kind, protocol and output
-    choice, for every subject (``mjx_model`` is the reference subject's;
+    choice, for every subject (``device_model`` is the reference subject's, for the protocol's engine;
     :func:`jaxelbow.body.builder.subject_fields` puts ``subject``'s anthropometry into it inside the
     trace)."""
     key = (plant.occupant, plant.dofs, plant.qpos0.tobytes(), protocol, batched, stick, per_subject)
