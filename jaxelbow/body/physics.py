@@ -108,13 +108,6 @@ class _Static:
     def __array__(self, dtype=None, copy=None):
         return self.array if dtype is None else self.array.astype(dtype)
 
-    def __getitem__(self, i):
-        return self.array[i]
-
-    @property
-    def shape(self):
-        return self.array.shape
-
     def __hash__(self):
         return self._hash
 
@@ -125,10 +118,19 @@ class _Static:
         return f"_Static(shape={self.array.shape})"
 
 
-def _concrete(x, dtype):
-    """``x`` as a numpy array when it is not traced (a static field, or an mjx.Model closed over),
-    else None."""
-    return None if isinstance(x, jax.core.Tracer) else np.asarray(x, dtype)
+def _folded(x, dtype):
+    """``x`` as a numpy constant when it is not traced (a TreeModel's static field, or an mjx.Model
+    closed over), else ``x`` itself."""
+    return x if isinstance(x, jax.core.Tracer) else np.asarray(x, dtype)
+
+
+def _fixed_rotations(quat, dtype):
+    """Rotation matrices (nbody, 3, 3) of a model's fixed body quaternions: numpy constants when
+    they are concrete, else traced."""
+    q = _folded(quat, dtype)
+    if isinstance(q, np.ndarray):
+        return _quat_mat(q / np.linalg.norm(q, axis=-1, keepdims=True), np).astype(dtype)
+    return _quat_mat(q)
 
 
 @functools.partial(jax.tree_util.register_dataclass, data_fields=["opt", *_ARRAYS],
@@ -190,19 +192,15 @@ def device_model(model, engine: str = "tree"):
         return mjx().put_model(model)
     if engine != "tree":
         raise ValueError(f"engine={engine!r}; valid: {', '.join(ENGINES)}")
-    for name in ("jnt_stiffness", "body_gravcomp"):
-        if np.any(np.asarray(getattr(model, name)) != 0):
-            raise ValueError(f"{name} is nonzero: the tree engine has no joint springs or gravity compensation")
+    _check_model(model)  # on the MjModel: its springs and gravity compensation too (not in a TreeModel)
+    _tree_of(_key(model))  # the structure's checks
     f = jnp.result_type(float)
     opt = TreeOpt(jnp.asarray(model.opt.timestep, f), jnp.asarray(model.opt.gravity, f),
                   int(model.opt.integrator), int(model.opt.disableflags))
-    tm = TreeModel(opt=opt, **{k: jnp.asarray(getattr(model, k), f) for k in _ARRAYS},
-                   **{k: int(getattr(model, k)) for k in _COUNTS},
-                   **{k: tuple(int(x) for x in np.asarray(getattr(model, k)).ravel()) for k in _STRUCTURE},
-                   **{k: _Static(getattr(model, k)) for k in _CONSTANTS})
-    _check_model(tm)
-    _tree_of(_key(tm))  # the structure's checks
-    return tm
+    return TreeModel(opt=opt, **{k: jnp.asarray(getattr(model, k), f) for k in _ARRAYS},
+                     **{k: int(getattr(model, k)) for k in _COUNTS},
+                     **{k: tuple(int(x) for x in np.asarray(getattr(model, k)).ravel()) for k in _STRUCTURE},
+                     **{k: _Static(getattr(model, k)) for k in _CONSTANTS})
 
 
 class Kinematics(NamedTuple):
@@ -381,15 +379,8 @@ def _frames(m, tree: _Tree, qpos):
     dtype = qpos.dtype
     nv = len(tree.dof_body)
     eye = jnp.eye(3, dtype=dtype)
-    c = {k: _concrete(getattr(m, k), dtype) for k in ("jnt_axis", "jnt_pos", "body_quat", "qpos0")}
-    jnt_axis = m.jnt_axis if c["jnt_axis"] is None else c["jnt_axis"]
-    jnt_pos = m.jnt_pos if c["jnt_pos"] is None else c["jnt_pos"]
-    qpos0 = m.qpos0 if c["qpos0"] is None else c["qpos0"]
-    if c["body_quat"] is None:
-        body_rot = [None] + [_quat_mat(m.body_quat[b]) for b in range(1, len(tree.bodies) + 1)]
-    else:
-        q = c["body_quat"] / np.linalg.norm(c["body_quat"], axis=-1, keepdims=True)
-        body_rot = list(np.asarray(_quat_mat(q, np), dtype))
+    jnt_axis, jnt_pos, qpos0 = (_folded(x, dtype) for x in (m.jnt_axis, m.jnt_pos, m.qpos0))
+    body_rot = _fixed_rotations(m.body_quat, dtype)
     xpos = [jnp.zeros(3, dtype)]
     xmat = [eye]
     axes = [jnp.zeros(3, dtype)] * nv
@@ -443,9 +434,7 @@ def _state(m, tree: _Tree, qpos, qvel) -> _State:
     """Kinematics, DOF axes, inertias and velocities of a state (everything but the dynamics)."""
     dtype = qpos.dtype
     xpos, xmat, S = _frames(m, tree, qpos)
-    iquat = _concrete(m.body_iquat, dtype)
-    ximat = xmat @ (_quat_mat(m.body_iquat) if iquat is None else
-                    _quat_mat(iquat / np.linalg.norm(iquat, axis=-1, keepdims=True), np).astype(dtype))
+    ximat = xmat @ _fixed_rotations(m.body_iquat, dtype)
     xipos = xpos + jnp.einsum("bij,bj->bi", xmat, m.body_ipos)
     sb = np.asarray(m.site_bodyid, np.int32)
     site_xpos = xpos[sb] + jnp.einsum("sij,sj->si", xmat[sb], m.site_pos)

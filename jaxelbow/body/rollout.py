@@ -1,6 +1,6 @@
-"""The whole-body occupant in time: ``simulate(params, protocol, *, save=...)`` on MuJoCo MJX.
+"""The whole-body occupant in time: ``simulate(params, protocol, *, save=...)`` on MuJoCo's equations (jaxelbow.body.physics).
 
-Per step (Δt = the scenario's ``dt_s``, MuJoCo's ``implicitfast`` integrator, on MJX)::
+Per step (Δt = the scenario's ``dt_s``, MuJoCo's ``implicitfast`` integrator)::
 
     sense   q, q̇ (30 joint DOF), head and thorax orientation change in space
     error   e = −(Δq + w·Δφ_segment·axis)  (jaxelbow.body.controller: the composite MIMO error)
