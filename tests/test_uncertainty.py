@@ -124,6 +124,9 @@ def test_bad_input(paper_case):
         laplace(result, one)
     with pytest.raises(je.InputError, match="bootstrap=5000 must be an integer from 0 to 2000"):
         laplace(result, s, bootstrap=5000)
+    for bad in (1, 2, -3, 2.5, True):
+        with pytest.raises(je.InputError, match=rf"profile_points={bad!r} must be 0 \(no profiles\) or an integer >= 3"):
+            laplace(result, s, profile_points=bad)
     # an activation time constant allowed below the time step would make the filter unstable
     act = make_structure(ELBOW, "paper+activation", tuple(refs))
     with pytest.raises(je.InputError, match=r"lower bound of tau_tensed \(0.0002 s\) is below the protocol's time step"):

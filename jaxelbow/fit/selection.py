@@ -83,7 +83,7 @@ def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, subject
             report(name, "all trials")
         r = fit(refs, st, subject=subject, protocol=protocol, starts=starts, max_steps=max_steps, seed=seed,
                 progress=progress)
-        u = laplace(r, samples, subject=subject, protocol=protocol)
+        u = laplace(r, samples, subject=subject, protocol=protocol, profile_points=0)
         n = sum(u.n_samples.values())
         k = len(st.free) + len(conds)
         loglik = -sum(u.n_samples[c] / 2 * (math.log(2 * math.pi * u.noise_sd[c] ** 2) + 1) for c in conds)
@@ -91,7 +91,7 @@ def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, subject
             report(name, "trial 1 (held out: trial 2)")
         r1 = fit(refs1, st, subject=subject, protocol=protocol, starts=starts, max_steps=max_steps, seed=seed,
                  progress=progress)
-        u1 = laplace(r1, samples1, subject=subject, protocol=protocol)
+        u1 = laplace(r1, samples1, subject=subject, protocol=protocol, profile_points=0)
         with jax.enable_x64(True):
             cora2, iso2 = _scores(r1, refs2, subject, protocol)
         nlpd = predictive_nll(r1, u1.map_values, samples2, u1.noise_sd, subject=subject, protocol=protocol)

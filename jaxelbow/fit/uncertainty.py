@@ -37,6 +37,7 @@ comes from the choice of people, which the sample-level likelihood cannot.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Mapping
 
@@ -225,9 +226,11 @@ class _Problem:
         return g, H
 
 
-def _lm(prob: _Problem, u0: np.ndarray, *, mask: np.ndarray | None = None, max_iter: int = 60, batch: bool = False):
+def _lm(prob: _Problem, u0: np.ndarray, *, mask: np.ndarray | None = None, max_iter: int = 60, batch: bool = False,
+        at_u0: tuple | None = None):
     """Levenberg–Marquardt on the objective from u0 ((n,), or (B, n) with ``batch``); coordinates
-    where ``mask`` is False stay fixed. Returns u, objective, iterations, converged, r, J."""
+    where ``mask`` is False stay fixed; ``at_u0`` = (r, J) already computed at u0 (batch only) saves
+    the first simulation. Returns u, objective, iterations, converged, r, J."""
     u = np.array(u0, dtype=float)
     if not batch:
         u = u[None]
@@ -243,7 +246,11 @@ def _lm(prob: _Problem, u0: np.ndarray, *, mask: np.ndarray | None = None, max_i
         g, H = prob.normal_equations(u, r, J)
         return np.where(mask, g, 0.0), np.where(mask[:, None] & mask[None, :], H, np.eye(n))
 
-    r, J, F = evaluate(u)
+    if at_u0 is not None and batch:
+        r, J = (np.array(a, dtype=float) for a in at_u0)
+        F = prob.objective(u, r)
+    else:
+        r, J, F = evaluate(u)
     lam = np.full(B, 1e-3)
     done = np.zeros(B, bool)
     it = 0
@@ -277,10 +284,14 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
             profile_points: int = 17, bootstrap: int = 0, seed: int = 0) -> Uncertainty:
     """Intervals for the free quantities of ``result`` from the raw ``samples`` its references were
     built from (module docstring): Laplace at the MAP of the stated likelihood and prior, profile
-    likelihoods for each member of a correlated pair, and with ``bootstrap`` > 0 that many subject
-    resamples (``seed``)."""
+    likelihoods for each member of a correlated pair (``profile_points`` re-fits each; 0 skips the
+    profiles, for callers that use only the MAP, the noise level and the Laplace intervals), and with
+    ``bootstrap`` > 0 that many subject resamples (``seed``)."""
     if not (isinstance(level, float) and 0 < level < 1):
         raise InputError(f"level={level!r} must lie between 0 and 1")
+    if not (isinstance(profile_points, numbers.Integral) and not isinstance(profile_points, bool)
+            and (profile_points == 0 or profile_points >= 3)):
+        raise InputError(f"profile_points={profile_points!r} must be 0 (no profiles) or an integer >= 3")
     if not (isinstance(bootstrap, int) and 0 <= bootstrap <= MAX_BOOTSTRAP):
         raise InputError(f"bootstrap={bootstrap!r} must be an integer from 0 to {MAX_BOOTSTRAP}")
     if bootstrap:
@@ -332,7 +343,7 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
             hi = min(val + z * s, sum(bounds[free.index(n)][1] for n in (p["a"], p["b"])))
             combos[f"{p['a']}+{p['b']}"] = {"value": val, "interval": (lo, hi), "unit": units[p["a"]]}
         profiles = {name: _profile(prob, u, F, free.index(name), sd, profile_points, chi2, bounds)
-                    for name in sorted({p[k] for p in pairs for k in ("a", "b")}, key=free.index)}
+                    for name in sorted({p[k] for p in pairs for k in ("a", "b")}, key=free.index)} if profile_points else {}
         noise_sd = {c: float(math.sqrt(np.mean(r[a:b] ** 2))) for c, (a, b) in zip(prob.conds, prob.segments)}
         lag1 = {c: _lag1(r[a:b], samples.data[c][3], samples.data[c][1]) for c, (a, b) in zip(prob.conds, prob.segments)}
         boot = _bootstrap(prob, u, bootstrap, seed, level, value) if bootstrap else None
