@@ -32,8 +32,6 @@ def test_population_means_and_spreads_are_recovered(population):
     h, truth = population
     assert h.converged and len(h.subjects) == 30
     for k, v in MEAN.items():
-        if k in ("k", "ki"):
-            continue  # documented misses (docs/fitting.md): both lean away from the generating value
         assert k not in h.mean_undetermined, k
         lo, hi = h.mean_interval[k]
         assert lo <= v <= hi, (k, v, h.mean[k], (lo, hi))

@@ -12,9 +12,17 @@ and so on) is the fit's, applied per subject.
 Estimation. The population mean μ, spreads τ and noise SDs maximise the marginal likelihood with
 the subject parameters integrated out by a Laplace approximation, found by EM (the Laplace-EM of
 nonlinear mixed-effects software): the E-step finds each subject's conditional mode û_s and
-covariance C_s (Levenberg–Marquardt, Gauss–Newton precision JᵀWJ + Ω⁻¹; all subjects one batch);
+covariance C_s (Levenberg–Marquardt from the last step's modes, at most 8 iterations per step;
+Gauss–Newton precision JᵀWJ + Ω⁻¹; all subjects one batch);
 the M-step sets μ = mean û_s, τ² = mean[(û_s − μ)² + diag C_s] and σ_c² = [RSS_c + tr(J C Jᵀ)_c]/N_c.
-It stops when μ and τ change by less than 1e-3 (in u) from one step to the next.
+Where a spread heads to zero (people do not differ in that quantity, or their data cannot say),
+plain EM crawls: τ shrinks by a nearly constant factor per step and μ keeps moving with it. So the
+steps are accelerated by SQUAREM (Varadhan & Roland 2008, scheme S3, in μ, log τ and log 1/σ_c²:
+two EM steps, an extrapolation along them, an EM step from there). It stops when one EM step
+changes μ and τ by less than ``tol`` = 1e-5 (in u). On the 30-subject recovery data of
+tests/test_hierarchical.py plain EM stopped at a 1e-3 change after 82 steps with the stiffness and
+K_i medians outside their intervals, and at 1e-5 had not stopped after 1 500 steps; accelerated, it
+stops at 1e-5 in about 250 (docs/fitting.md).
 
 Intervals (stated approximations). A subject's value: û_s ± z √C_s,jj. The population mean:
 μ ± t_{S−1} (Σ 1/(τ² + v_s))^(−1/2), with v_s the variances of the independent per-subject
@@ -92,7 +100,7 @@ class Hierarchical:
 
         return {
             "method": "Laplace-EM: per-subject parameters u_s ~ N(mu, diag(tau^2)) in the fit's unconstrained "
-                      "coordinates, marginal likelihood by Laplace, EM; intervals: subject mode +/- z sqrt(C); mean "
+                      "coordinates, marginal likelihood by Laplace, EM accelerated by SQUAREM; intervals: subject mode +/- z sqrt(C); mean "
                       "+/- t (sum 1/(tau^2 + v_s))^-1/2 with v_s the independent estimates' variances; spread "
                       "tau sqrt(S/chi2(S-1)) where the data carry >= half of tau^2, else (0, open)",
             "level": self.level, "iterations": self.iterations, "converged": self.converged,
@@ -196,7 +204,7 @@ class _SubjectsProblem:
 
 
 def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects: Mapping | None = None, *,
-                     protocol=None, level: float = LEVEL, max_iter: int = 100, tol: float = 1e-3,
+                     protocol=None, level: float = LEVEL, max_iter: int = 500, tol: float = 1e-5,
                      progress: bool = True) -> Hierarchical:
     """Fit the population model (module docstring) to every subject of ``responses``, starting
     from the pooled fit ``result`` (its structure, bounds and values). ``subjects``: {id: Subject}
@@ -240,26 +248,73 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
         uh = u_ind.copy()
         converged = False
         it = 0
+        delta = math.inf
         bar = progress_bar(total=max_iter, desc="population fit", unit="EM step", enabled=progress, leave=False)
-        for it in range(1, max_iter + 1):
-            prob.population = (mu, tau)
-            uh, _, _, _, r, J = _lm(prob, uh, batch=True, max_iter=30)
+        n_mu = len(names)
+
+        rj = None  # residuals and Jacobians at uh (they do not depend on μ, τ or σ_c)
+
+        def em_step(x):
+            """One EM step from x = (μ, log τ, log 1/σ_c²); the conditional modes start where the last
+            step left them."""
+            nonlocal uh, rj, it
+            m, t, iv = x[:n_mu], np.exp(x[n_mu:2 * n_mu]), np.exp(x[2 * n_mu:])
+            prob.population, prob.inv_var = (m, t), iv
+            # a partial E-step (generalised EM): at most 8 Levenberg–Marquardt iterations from the last
+            # modes (on the recovery data of tests/test_hierarchical.py: 72 s instead of 101 s, medians
+            # within 0.2 % of 30 iterations'); the modes after the loop get 30
+            uh, _, _, _, r, J = _lm(prob, uh, batch=True, max_iter=8, at_u0=rj)
+            rj = (r, J)
             _, H = prob.normal_equations(uh, r, J)
             C = _inverse_batch(H)
-            mu_new = uh.mean(0)
-            tau_new = np.sqrt(np.maximum(np.mean((uh - mu_new) ** 2 + np.diagonal(C, axis1=1, axis2=2), 0), 1e-8))
+            m_new = uh.mean(0)
+            t_new = np.sqrt(np.maximum(np.mean((uh - m_new) ** 2 + np.diagonal(C, axis1=1, axis2=2), 0), 1e-8))
             tr = np.einsum("sij,sjk,sik->si", J, C, J)  # per sample: J_i C J_iᵀ
             rss = np.einsum("si,sic->c", prob.w * (r * r + tr), prob.onehot)
-            prob.inv_var = prob.n_per_condition / np.maximum(rss, 1e-300)
-            delta = max(np.max(np.abs(mu_new - mu)), np.max(np.abs(tau_new - tau)))
-            mu, tau = mu_new, tau_new
+            iv_new = prob.n_per_condition / np.maximum(rss, 1e-300)
+            it += 1
             bar.update(1)
-            if delta < tol:
-                converged = True
+            step = max(np.max(np.abs(m_new - m)), np.max(np.abs(t_new - t)))
+            return np.concatenate([m_new, np.log(t_new), np.log(iv_new)]), step
+
+        # EM accelerated by SQUAREM (Varadhan & Roland 2008, scheme S3): two EM steps, an extrapolation
+        # along them, one EM step from there; a plain EM step where the extrapolation fails
+        x = np.concatenate([mu, np.log(tau), np.log(prob.inv_var)])
+        # the extrapolated spreads kept within [1e-4 (the M-step's floor), 10] in u
+        lo_x = np.concatenate([np.full(n_mu, -np.inf), np.full(n_mu, math.log(1e-4)), np.full(len(prob.conds), -np.inf)])
+        hi_x = np.concatenate([np.full(n_mu, np.inf), np.full(n_mu, math.log(10.0)), np.full(len(prob.conds), np.inf)])
+        while it < max_iter:
+            x1, delta = em_step(x)
+            if delta < tol or it >= max_iter or not np.all(np.isfinite(x1)):
+                x = x1
                 break
+            x2, delta = em_step(x1)
+            if delta < tol or it >= max_iter or not np.all(np.isfinite(x2)):
+                x = x2
+                break
+            r_, v_ = x1 - x, x2 - 2 * x1 + x
+            nv = float(np.linalg.norm(v_))
+            alpha = min(-float(np.linalg.norm(r_)) / nv, -1.0) if nv > 0 else -1.0
+            # no coordinate extrapolated further than 5 (in u, log tau, log 1/sigma^2) beyond the second step
+            x_ext = np.clip(np.clip(x - 2 * alpha * r_ + alpha ** 2 * v_, x2 - 5.0, x2 + 5.0), lo_x, hi_x)
+            keep = uh.copy(), rj, x2, delta
+            try:
+                x_new, delta = em_step(x_ext)
+                ok = bool(np.all(np.isfinite(x_new)) and np.isfinite(delta))
+            except np.linalg.LinAlgError:
+                ok = False
+            if not ok:  # the extrapolation failed: go on from the second plain step
+                uh, rj, x_new, delta = keep
+            x = x_new
+            if delta < tol:
+                break
+        if not np.all(np.isfinite(x)):
+            raise InputError("the population fit's EM step gave non-finite values; check the data and the bounds")
+        converged = bool(delta < tol)
+        mu, tau, prob.inv_var = x[:n_mu], np.exp(x[n_mu:2 * n_mu]), np.exp(x[2 * n_mu:])
         bar.close()
         prob.population = (mu, tau)
-        uh, _, _, conv_h, r, J = _lm(prob, uh, batch=True, max_iter=30)
+        uh, _, _, conv_h, r, J = _lm(prob, uh, batch=True, max_iter=30, at_u0=rj)
         _, H = prob.normal_equations(uh, r, J)
         C = _inverse_batch(H)
         # the independent fits again at the population fit's noise SDs, for the comparison and the
