@@ -20,13 +20,14 @@ Rows, one run, same machine:
     relaxed preset (seed 0);
 (c) the gradient of a scalar loss (the sum of the sets' peak head excursions) with respect to every
     body parameter by reverse-mode AD at ``--grad-batch`` sets (each output step checkpointed),
-    against the forward run of the same batch; and what one gradient would cost by central finite
+    against the forward run of the same batch (``--grad-repeats`` interleaved forward/gradient pairs:
+    the median ratio and its range); and what one gradient would cost by central finite
     differences over C MuJoCo rollouts of the same 3 000 steps (2 × 32 rollouts per set, at row (a)'s
     C rate).
 
-Compile time = first call − second call. Writes ``benchmarks/results/body_throughput.json``.
+Compile time = first call − second call (the gradient row: first call − the median of its pairs). Writes ``benchmarks/results/body_throughput.json``.
 
-    python benchmarks/body_throughput.py [--batch 1024] [--grad-batch 4]
+    python benchmarks/body_throughput.py [--batch 1024] [--grad-batch 4] [--grad-repeats 5]
 """
 
 from __future__ import annotations
@@ -60,8 +61,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batch", type=int, default=1024)
     ap.add_argument("--grad-batch", type=int, default=4)
+    ap.add_argument("--grad-repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
+    if args.grad_repeats < 1:
+        ap.error(f"--grad-repeats {args.grad_repeats} must be at least 1")
 
     import dataclasses
 
@@ -198,17 +202,25 @@ def main():
     grad = jax.jit(jax.grad(loss))
     floss = jax.jit(loss)
     _, f_first = _timed(floss, pg)
-    f_run = min(_timed(floss, pg)[1] for _ in range(2))
     g, g_first = _timed(grad, pg)
-    g_run = min(_timed(grad, pg)[1] for _ in range(2))
+    # at a batch this small each call takes well under a second to a few seconds and this machine's
+    # timings scatter by tens of per cent between calls: forward and gradient calls interleaved,
+    # the ratio of each pair, the median and the range reported
+    pairs = [(_timed(floss, pg)[1], _timed(grad, pg)[1]) for _ in range(args.grad_repeats)]
+    ratios = sorted(gr / fr for fr, gr in pairs)
+    f_run = float(np.median([fr for fr, _ in pairs]))
+    g_run = float(np.median([gr for _, gr in pairs]))
+    ratio = float(np.median(ratios))
     g_finite = bool(all(np.isfinite(np.asarray(x)).all() for x in g))
     n_par = len(BodyParams._fields)
     fd_c_s = 2 * n_par * steps_b / c_rate  # per set: 2 P rollouts of the same steps
     rows.append({"row": f"(c) reverse-mode gradient of the head-peak loss, {n_par} parameters per set",
-                 "batch": G, "steps": steps_b, "forward_s": f_run, "gradient_s": g_run, "ratio": g_run / f_run,
-                 "compile_s": g_first - g_run, "gradients_per_s": G / g_run, "finite": g_finite,
+                 "batch": G, "steps": steps_b, "forward_s": f_run, "gradient_s": g_run, "ratio": ratio,
+                 "ratio_range": [ratios[0], ratios[-1]], "repeats": args.grad_repeats,
+                 "forward_compile_s": f_first - f_run, "compile_s": g_first - g_run, "gradients_per_s": G / g_run, "finite": g_finite,
                  "fd_over_c_gradients_per_s": 1.0 / fd_c_s})
-    print(f"gradient: {g_run:.2f} s vs forward {f_run:.2f} s at {G} sets (x{g_run / f_run:.2f}); "
+    print(f"gradient: {g_run:.2f} s vs forward {f_run:.2f} s at {G} sets (median x{ratio:.2f} over "
+          f"{args.grad_repeats} pairs, x{ratios[0]:.2f}-x{ratios[-1]:.2f}); "
           f"{G / g_run:.3g} gradients/s vs {1 / fd_c_s:.3g}/s by central differences over C rollouts", flush=True)
     rss_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
 
@@ -216,7 +228,7 @@ def main():
         _results.target("closed loop (b) / plain MJX (a)", round(loop_rate / mjx_rate, 3), ">= 2", loop_rate / mjx_rate >= 2),
         _results.target("closed loop (b) / C MuJoCo (a) (aim)", round(loop_rate / c_rate, 3), ">= 1", loop_rate / c_rate >= 1),
         _results.target("closed-loop compile [s]", round(rows[3]["compile_s"], 1), "< 30", rows[3]["compile_s"] < 30),
-        _results.target("gradient / forward time", round(g_run / f_run, 2), "<= 5", g_run / f_run <= 5),
+        _results.target("gradient / forward time (median of the pairs)", round(ratio, 2), "<= 5", ratio <= 5),
     ]
     _results.print_targets(targets)
     md = _results.md_table(
@@ -228,7 +240,8 @@ def main():
                                "over the batch (chunked runs: benchmarks/body_memory.py)"),
               "", *md, "",
               f"Gradient (c): {c['gradient_s']:.2f} s for {G} sets vs {c['forward_s']:.2f} s forward "
-              f"(×{c['ratio']:.2f}); {c['gradients_per_s']:.3g} gradients/s against "
+              f"(medians of {c['repeats']} interleaved pairs; ratio ×{c['ratio']:.2f}, pairs "
+              f"×{c['ratio_range'][0]:.2f}–×{c['ratio_range'][1]:.2f}); {c['gradients_per_s']:.3g} gradients/s against "
               f"{c['fd_over_c_gradients_per_s']:.3g}/s by central differences over C MuJoCo rollouts.",
               "", *_results.target_lines(targets)]
     _results.write("body_throughput", {"rows": rows, "targets": targets, "readme": readme, "peak_rss_gb": rss_gb,

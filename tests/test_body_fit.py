@@ -1,6 +1,6 @@
 """The whole body through the model interface: test-trace files, references, and the fit command's input checks.
 
-(The fit itself compiles a gradient through MJX for minutes; its recovery on synthetic data is
+(The fit itself compiles a gradient through the closed loop for minutes; its recovery on synthetic data is
 what ``jaxelbow body fit`` prints beside the generating values, docs/body.md; not re-run here.)
 """
 

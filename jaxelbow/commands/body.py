@@ -1,4 +1,4 @@
-"""``jaxelbow body simulate``: the whole-body active occupant in a vehicle scenario (MuJoCo MJX).
+"""``jaxelbow body simulate``: the whole-body active occupant in a vehicle scenario (a MuJoCo model stepped in JAX).
 
 Outputs are in the SAE J211 vehicle frame (x forward, y right, z down), displacements relative to
 the vehicle and to the start of the record (t = 0 is the load's onset; a pre-tensioned belt starts
@@ -27,8 +27,8 @@ STATES = ("relaxed", "braced")
 def register(subparsers) -> None:
     from ._common import add_body_subject_args
 
-    p = subparsers.add_parser("body", help="the whole-body active occupant (15 segments, 14 joints, MuJoCo MJX)",
-                              description="The whole-body active occupant (15 segments, 14 joints, MuJoCo MJX): "
+    p = subparsers.add_parser("body", help="the whole-body active occupant (15 segments, 14 joints, MuJoCo in JAX)",
+                              description="The whole-body active occupant (15 segments, 14 joints, a MuJoCo model stepped in JAX): "
                               "simulate a vehicle scenario or the elbow jerk test, or fit its parameters to test traces.")
     sub = p.add_subparsers(dest="body_command", metavar="COMMAND")
     s = sub.add_parser("simulate", help="simulate the occupant in a vehicle scenario or the elbow jerk test",
@@ -68,9 +68,9 @@ def _register_fit(sub) -> None:
     from ._common import add_body_subject_args
 
     f = sub.add_parser(
-        "fit", help="fit group gains and latencies to test traces by gradient through MJX",
+        "fit", help="fit group gains and latencies to test traces by gradient through the simulation",
         description="Fit body parameters to test traces of head x, T1 x and head pitch (or the channels "
-        "given) by gradient ascent on the surrogate CORA through the MJX simulation. Without --data, the "
+        "given) by gradient ascent on the surrogate CORA through the differentiable simulation. Without --data, the "
         "data are SYNTHETIC: the model's own response to known parameters (printed beside the fit), "
         "sampled at 30 frames/s with noise.")
     f.add_argument("--data", metavar="CSV", help="test traces: columns condition,channel,unit,time_s,value "
