@@ -68,6 +68,9 @@ def test_one_subject_is_refused(tmp_path, capsys):
     pooled = fit(refs, st, starts=1, max_steps=1, progress=False)
     with pytest.raises(InputError, match="at least 2 subjects"):
         hierarchical_fit(pooled, one, refs, {1: AVERAGE_SUBJECT}, progress=False)
+    for bad in (0.0, -1e-5, float("nan"), True):
+        with pytest.raises(InputError, match=r"tol=.* must be a positive number"):
+            hierarchical_fit(pooled, data, refs, {1: AVERAGE_SUBJECT, 2: AVERAGE_SUBJECT}, tol=bad, progress=False)
     write_responses(tmp_path / "one_SYNTHETIC.csv", one)
     rc = main(["population", "--fit", "--reference", str(tmp_path / "one_SYNTHETIC.csv"), "--out", str(tmp_path / "o")])
     assert rc == 2 and "at least 2 subjects" in capsys.readouterr().err

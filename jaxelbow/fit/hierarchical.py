@@ -219,6 +219,8 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
         raise InputError(f"level={level!r} must lie between 0 and 1")
     if not (isinstance(max_iter, int) and max_iter >= 1):
         raise InputError(f"max_iter={max_iter!r} must be an integer >= 1")
+    if not (isinstance(tol, (int, float)) and not isinstance(tol, bool) and 0 < tol < math.inf):
+        raise InputError(f"tol={tol!r} must be a positive number")
     samples = samples_from_responses(responses, {c: references[c] for c in result.structure.conditions})
     ids = sorted({int(s) for d in samples.data.values() for s in d[4]})
     if len(ids) < 2:
@@ -283,36 +285,44 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
         # the extrapolated spreads kept within [1e-4 (the M-step's floor), 10] in u
         lo_x = np.concatenate([np.full(n_mu, -np.inf), np.full(n_mu, math.log(1e-4)), np.full(len(prob.conds), -np.inf)])
         hi_x = np.concatenate([np.full(n_mu, np.inf), np.full(n_mu, math.log(10.0)), np.full(len(prob.conds), np.inf)])
-        while it < max_iter:
-            x1, delta = em_step(x)
-            if delta < tol or it >= max_iter or not np.all(np.isfinite(x1)):
-                x = x1
-                break
-            x2, delta = em_step(x1)
-            if delta < tol or it >= max_iter or not np.all(np.isfinite(x2)):
-                x = x2
-                break
-            r_, v_ = x1 - x, x2 - 2 * x1 + x
-            nv = float(np.linalg.norm(v_))
-            alpha = min(-float(np.linalg.norm(r_)) / nv, -1.0) if nv > 0 else -1.0
-            # no coordinate extrapolated further than 5 (in u, log tau, log 1/sigma^2) beyond the second step
-            x_ext = np.clip(np.clip(x - 2 * alpha * r_ + alpha ** 2 * v_, x2 - 5.0, x2 + 5.0), lo_x, hi_x)
-            keep = uh.copy(), rj, x2, delta
-            try:
-                x_new, delta = em_step(x_ext)
-                ok = bool(np.all(np.isfinite(x_new)) and np.isfinite(delta))
-            except np.linalg.LinAlgError:
-                ok = False
-            if not ok:  # the extrapolation failed: go on from the second plain step
-                uh, rj, x_new, delta = keep
-            x = x_new
-            if delta < tol:
-                break
+        try:
+            while it < max_iter:
+                x1, delta = em_step(x)
+                if delta < tol or it >= max_iter or not np.all(np.isfinite(x1)):
+                    x = x1
+                    break
+                x2, delta = em_step(x1)
+                if delta < tol or it >= max_iter or not np.all(np.isfinite(x2)):
+                    x = x2
+                    break
+                r_, v_ = x1 - x, x2 - 2 * x1 + x
+                nv = float(np.linalg.norm(v_))
+                alpha = min(-float(np.linalg.norm(r_)) / nv, -1.0) if nv > 0 else -1.0
+                # no coordinate extrapolated further than 5 beyond the second step (in u and log 1/σ²),
+                # a spread no further than a factor e² (a spread that is not zero, extrapolated to the
+                # floor, would stay there: EM does not move a spread of zero)
+                step_max = np.concatenate([np.full(n_mu, 5.0), np.full(n_mu, 2.0), np.full(len(prob.conds), 5.0)])
+                x_ext = np.clip(np.clip(x - 2 * alpha * r_ + alpha ** 2 * v_, x2 - step_max, x2 + step_max), lo_x, hi_x)
+                keep = uh.copy(), rj, x2, delta
+                try:
+                    x_new, delta = em_step(x_ext)
+                    ok = bool(np.all(np.isfinite(x_new)) and np.isfinite(delta))
+                except np.linalg.LinAlgError:
+                    ok = False
+                if not ok:  # the extrapolation failed: go on from the second plain step
+                    uh, rj, x_new, delta = keep
+                x = x_new
+                if delta < tol:
+                    break
+        except np.linalg.LinAlgError:
+            raise InputError("the population fit's EM step failed (a singular or non-finite precision); "
+                             "check the data and the bounds") from None
+        finally:
+            bar.close()
         if not np.all(np.isfinite(x)):
             raise InputError("the population fit's EM step gave non-finite values; check the data and the bounds")
         converged = bool(delta < tol)
         mu, tau, prob.inv_var = x[:n_mu], np.exp(x[n_mu:2 * n_mu]), np.exp(x[2 * n_mu:])
-        bar.close()
         prob.population = (mu, tau)
         uh, _, _, conv_h, r, J = _lm(prob, uh, batch=True, max_iter=30, at_u0=rj)
         _, H = prob.normal_equations(uh, r, J)
