@@ -241,20 +241,21 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
             prob.inv_var = prob.n_per_condition / np.maximum(rss, 1e-300)
 
         u_ind = u
-        noise_from(np.asarray(prob.res_jac_batch(jnp.asarray(u_ind))[0]))  # a first guess from the pooled values
+        # residuals and Jacobians at the current points (they do not depend on μ, τ or σ_c), carried
+        # from one LM run to the next
+        rj = tuple(np.asarray(a) for a in prob.res_jac_batch(jnp.asarray(u_ind)))
+        noise_from(rj[0])  # a first guess from the pooled values
         for _ in range(3):
-            u_ind, _, _, conv_ind, r, _ = _lm(prob, u_ind, batch=True, max_iter=60)
+            u_ind, _, _, conv_ind, r, J = _lm(prob, u_ind, batch=True, max_iter=60, at_u0=rj)
+            rj = (r, J)
             noise_from(r)
         mu = u_ind.mean(0)
         tau = np.maximum(np.std(u_ind, axis=0), 0.1)
-        uh = u_ind.copy()
-        converged = False
+        uh = u_ind.copy()  # rj is at uh
         it = 0
         delta = math.inf
         bar = progress_bar(total=max_iter, desc="population fit", unit="EM step", enabled=progress, leave=False)
         n_mu = len(names)
-
-        rj = None  # residuals and Jacobians at uh (they do not depend on μ, τ or σ_c)
 
         def em_step(x):
             """One EM step from x = (μ, log τ, log 1/σ_c²); the conditional modes start where the last
@@ -285,6 +286,10 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
         # the extrapolated spreads kept within [1e-4 (the M-step's floor), 10] in u
         lo_x = np.concatenate([np.full(n_mu, -np.inf), np.full(n_mu, math.log(1e-4)), np.full(len(prob.conds), -np.inf)])
         hi_x = np.concatenate([np.full(n_mu, np.inf), np.full(n_mu, math.log(10.0)), np.full(len(prob.conds), np.inf)])
+        # no coordinate extrapolated further than 5 beyond the second step (in u and log 1/σ²), a spread
+        # no further than a factor e² (a spread that is not zero, extrapolated to the floor, would stay
+        # there: EM does not move a spread of zero)
+        step_max = np.concatenate([np.full(n_mu, 5.0), np.full(n_mu, 2.0), np.full(len(prob.conds), 5.0)])
         try:
             while it < max_iter:
                 x1, delta = em_step(x)
@@ -298,10 +303,6 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
                 r_, v_ = x1 - x, x2 - 2 * x1 + x
                 nv = float(np.linalg.norm(v_))
                 alpha = min(-float(np.linalg.norm(r_)) / nv, -1.0) if nv > 0 else -1.0
-                # no coordinate extrapolated further than 5 beyond the second step (in u and log 1/σ²),
-                # a spread no further than a factor e² (a spread that is not zero, extrapolated to the
-                # floor, would stay there: EM does not move a spread of zero)
-                step_max = np.concatenate([np.full(n_mu, 5.0), np.full(n_mu, 2.0), np.full(len(prob.conds), 5.0)])
                 x_ext = np.clip(np.clip(x - 2 * alpha * r_ + alpha ** 2 * v_, x2 - step_max, x2 + step_max), lo_x, hi_x)
                 keep = uh.copy(), rj, x2, delta
                 try:
