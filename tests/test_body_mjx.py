@@ -11,6 +11,7 @@ Engine check (jaxelbow.body.crosscheck): the same model, Δt, integrator and loa
 """
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -132,3 +133,81 @@ def test_head_peak_gradient_matches_finite_differences():
     fd = (f[3:6] - f[6:9]) / (2 * h)
     assert np.all(np.isfinite(ad)) and np.all(ad != 0), ad
     assert np.allclose(ad, fd, rtol=2e-3, atol=1e-9), (ad, fd)
+
+
+_SMALL_TREE = """
+<mujoco>
+  <option integrator="implicitfast"><flag constraint="disable"/></option>
+  <worldbody>
+    <body name="root" pos="0 0 1"><freejoint/><geom type="box" size="0.1 0.15 0.05" mass="5"/>
+      <body name="a" pos="0 0.1 0.1"><joint type="hinge" axis="1 0 0"/><joint type="hinge" axis="0 1 0"/>
+        <geom type="capsule" fromto="0 0 0 0 0 0.3" size="0.04" mass="2"/>
+        <body name="b" pos="0 0 0.3"><joint type="hinge" axis="0 0 1"/>
+          <geom type="sphere" pos="0.05 0 0.05" size="0.06" mass="1"/></body></body>
+      <body name="c" pos="0.1 -0.1 0"><joint type="hinge" axis="0.6 0 0.8"/>
+        <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.03" mass="1.5"/></body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_tree_step_derivative_matches_autodiff_of_the_recursion():
+    """The tree step's hand-written derivative of the accelerations (implicit function theorem on the
+    Newton–Euler residual, jaxelbow.body.physics._accelerations) against JAX's own derivative of the
+    articulated-body recursion it replaces, forward and reverse mode, float64, at a random state, with
+    respect to the state, the loads, the damping and the masses and inertias. On a small tree (free
+    root, a 2-DOF joint, a chain and a branch): the derivative is the same code for any tree, and the
+    recursion's own derivative of the 36-DOF occupant takes a minute to compile."""
+    import mujoco
+
+    from jaxelbow.body import physics
+
+    model = mujoco.MjModel.from_xml_string(_SMALL_TREE)
+    rng = np.random.default_rng(2)
+    with jax.enable_x64(True):
+        m = physics.device_model(model)
+        nv, nb = m.nv, model.nbody
+        q = np.array(model.qpos0, dtype=float)
+        q[7:] += rng.normal(0.0, 0.3, nv - 6)
+        q[3:7] = rng.normal(size=4)
+        q[3:7] /= np.linalg.norm(q[3:7])
+        x = [jnp.asarray(a) for a in (q, rng.normal(0.0, 1.0, nv), rng.normal(0.0, 5.0, nv),
+                                     rng.normal(0.0, 20.0, (nb, 6)), np.abs(rng.normal(0.5, 0.2, nv)),
+                                     np.asarray(m.body_mass), np.asarray(m.body_inertia))]
+
+        def qacc(custom, qpos, qvel, qfrc, xfrc, damping, mass, inertia):
+            mm = m.replace(body_mass=mass, body_inertia=inertia)
+            if custom:  # the step's: q̈ = (q̇' − q̇)/Δt
+                return (physics.step(mm, qpos, qvel, qfrc, xfrc, damping)[1] - qvel) / mm.opt.timestep
+            tree = physics._tree_of(physics._key(mm))
+            st = physics._state(mm, tree, qpos, qvel)
+            F, T = xfrc[:, :3], xfrc[:, 3:]
+            p = physics._cross_force(st.v, jnp.einsum("bij,bj->bi", st.I6, st.v)) - jnp.concatenate(
+                [T + jnp.cross(st.kin.xipos, F), F], -1)
+            link = jnp.asarray(tree.link)
+            return physics._aba(tree, st.S, st.c, jnp.einsum("db,bij->dij", link, st.I6), link @ p,
+                                qfrc - damping * qvel, mm.dof_armature + mm.opt.timestep * damping,
+                                physics._gravity(mm, qpos.dtype))[0]
+
+        # one random tangent and one random cotangent
+        t = [jnp.asarray(rng.normal(size=a.shape)) for a in x]
+        ct = jnp.asarray(rng.normal(size=nv))
+
+        @jax.jit
+        def both(*x):
+            out = []
+            for custom in (False, True):
+                f = functools.partial(qacc, custom)
+                out.append((jax.jvp(f, x, tuple(t))[1], jax.vjp(f, *x)[1](ct)))
+            return out
+
+        (ref_t, ref_ct), (new_t, new_ct) = both(*x)
+    ref_t, new_t = np.asarray(ref_t), np.asarray(new_t)
+    assert np.all(np.isfinite(new_t)) and np.max(np.abs(ref_t)) > 0
+    assert np.max(np.abs(new_t - ref_t)) <= 1e-9 * np.max(np.abs(ref_t)), np.max(np.abs(new_t - ref_t))
+    for name, r, a in zip(("qpos", "qvel", "qfrc", "xfrc", "damping", "mass", "inertia"), ref_ct, new_ct):
+        r, a = np.asarray(r), np.asarray(a)
+        scale = np.max(np.abs(r))
+        assert scale > 0 and np.isfinite(a).all(), name
+        assert np.max(np.abs(a - r)) <= 1e-9 * scale, (name, np.max(np.abs(a - r)) / scale)

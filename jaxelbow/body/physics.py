@@ -20,7 +20,10 @@ the same step (``engine=``), each on the model :func:`device_model` makes of the
         q̈           from (M + diag(armature) + Δt·D) q̈ = qfrc_applied − D q̇ − bias  (implicitfast,
                     D = damping) by the articulated-body algorithm over the DOF tree (Featherstone
                     2008, ch. 7): articulated inertias leaves to root, accelerations root to leaves,
-                    each DOF a link (a body's inertia rides on its last DOF), no mass matrix formed
+                    each DOF a link (a body's inertia rides on its last DOF), no mass matrix formed;
+                    its derivative (forward and reverse mode) by the implicit function theorem on
+                    the Newton–Euler residual: one more solve with the recursion's factors and the
+                    derivative of dense masked products, not the recursion differentiated op by op
         q̇'          = q̇ + Δt q̈;   q' = q ⊕ Δt q̇'   (hinges add; the free joint's quaternion rotates
                                                     by its body-frame angular velocity, normalised)
 
@@ -503,20 +506,13 @@ def _gravity(m, dtype):
     return jnp.concatenate([jnp.zeros(3, dtype), -m.opt.gravity]).astype(dtype)
 
 
-def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
-    _check_model(m)
-    tree = _tree_of(_key(m))
-    dtype = qpos.dtype
-    dt = m.opt.timestep
-    st = _state(m, tree, qpos, qvel)
-    S, I6, v, c, xipos = st.S, st.I6, st.v, st.c, st.kin.xipos
-    F, T = xfrc_applied[:, :3], xfrc_applied[:, 3:]
-    p_body = _cross_force(v, jnp.einsum("bij,bj->bi", I6, v)) - jnp.concatenate([T + jnp.cross(xipos, F), F], -1)
-    link = jnp.asarray(tree.link, dtype)  # (nv, nbody): which DOF's link carries each body
-    IA = list(jnp.einsum("db,bij->dij", link, I6))
-    pA = list(link @ p_body)
-    tau = list(qfrc_applied - damping * qvel)
-    diag = list(m.dof_armature + dt * damping)  # implicitfast: (M + Δt·D) q̈ = f
+
+def _aba(tree: _Tree, S, c, IA, pA, tau, diag, a_g):
+    """q̈ of (M + diag) q̈ = tau − bias by the articulated-body algorithm over the DOF tree, each
+    DOF a link: ``IA``/``pA`` (nv, 6, 6)/(nv, 6) the inertia and bias force its link carries,
+    ``c`` (nv, 6) its velocity-product acceleration, ``a_g`` the world's acceleration. Also returns
+    the factors (U_d = IA_d S_d, D_d) that :func:`_aba_solve` reuses."""
+    IA, pA, tau, diag = list(IA), list(pA), list(tau), list(diag)
     nv = len(tree.dof_body)
     Sd, cd = list(S), list(c)  # one slice per DOF, used by both passes
     U, Dd, u = [None] * nv, [None] * nv, [None] * nv
@@ -530,14 +526,82 @@ def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
             Ia = IA[d] - jnp.outer(U[d], Ud)
             IA[par] = IA[par] + Ia
             pA[par] = pA[par] + pA[d] + Ia @ cd[d] + Ud * u[d]
-    a_g = _gravity(m, dtype)
     acc, qacc = [None] * nv, [None] * nv
     for d in range(nv):  # accelerations, root to leaves
         par = tree.dof_parent[d]
         a = (a_g if par < 0 else acc[par]) + cd[d]
         qacc[d] = (u[d] - U[d] @ a) / Dd[d]
         acc[d] = a + Sd[d] * qacc[d]
-    qacc = jnp.stack(qacc)
+    return jnp.stack(qacc), jnp.stack(U), jnp.stack(Dd)
+
+
+def _aba_solve(tree: _Tree, S, U, D, g):
+    """x of (M + diag) x = g from the factors of :func:`_aba` (its passes with no velocity terms,
+    no bias and no gravity; M + diag is symmetric, so this is also the transposed solve)."""
+    nv = len(tree.dof_body)
+    Sd, Ud, Dd, g = list(S), list(U), list(D), list(g)
+    pA, u = [None] * nv, [None] * nv
+    for d in range(nv - 1, -1, -1):
+        u[d] = g[d] if pA[d] is None else g[d] - Sd[d] @ pA[d]
+        par = tree.dof_parent[d]
+        if par >= 0:
+            up = Ud[d] * (u[d] / Dd[d]) if pA[d] is None else pA[d] + Ud[d] * (u[d] / Dd[d])
+            pA[par] = up if pA[par] is None else pA[par] + up
+    acc, x = [None] * nv, [None] * nv
+    for d in range(nv):
+        par = tree.dof_parent[d]
+        x[d] = u[d] / Dd[d] if par < 0 else (u[d] - Ud[d] @ acc[par]) / Dd[d]
+        acc[d] = Sd[d] * x[d] if par < 0 else acc[par] + Sd[d] * x[d]
+    return jnp.stack(x)
+
+
+def _residual(tree: _Tree, S, c, IA, pA, tau, diag, a_g, qacc):
+    """(M + diag) q̈ + bias − tau by recursive Newton–Euler in dense masked products (zero at
+    :func:`_aba`'s q̈): link accelerations along the DOF ancestry, link forces summed over subtrees."""
+    anc = jnp.asarray(tree.dof_anc, S.dtype)  # anc[e, d] = 1: e is d or one of its ancestors
+    acc = a_g + anc.T @ (c + S * qacc[:, None])
+    f = jnp.einsum("dij,dj->di", IA, acc) + pA
+    return jnp.sum(S * (anc @ f), -1) + diag * qacc - tau
+
+
+@functools.lru_cache(maxsize=16)
+def _accelerations(key):
+    """:func:`_aba` for the tree of ``key`` with a hand-written derivative: q̈ solves
+    r(θ, q̈) = (M + diag) q̈ + bias − tau = 0, so (implicit function theorem) its tangent is
+    −(M + diag)⁻¹ (∂r/∂θ · θ̇): the forward-mode derivative of the dense Newton–Euler residual
+    (:func:`_residual`) and one solve with the forward pass's factors (:func:`_aba_solve`), both linear
+    in the tangents, so reverse mode is their transpose. Differentiating the articulated-body
+    recursion op by op (its 6×6 updates per DOF) instead made the gradient of a rollout about 8
+    forward times (docs/body.md)."""
+    tree = _tree_of(key)
+
+    @jax.custom_jvp
+    def accelerations(S, c, IA, pA, tau, diag, a_g):
+        return _aba(tree, S, c, IA, pA, tau, diag, a_g)[0]
+
+    @accelerations.defjvp
+    def jvp(primals, tangents):
+        qacc, U, D = _aba(tree, *primals)
+        _, dr = jax.jvp(lambda *x: _residual(tree, *x, qacc), primals, tangents)  # q̈ held: ∂r/∂θ
+        return qacc, -_aba_solve(tree, primals[0], U, D, dr)
+
+    return accelerations
+
+
+def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
+    _check_model(m)
+    tree = _tree_of(_key(m))
+    dtype = qpos.dtype
+    dt = m.opt.timestep
+    st = _state(m, tree, qpos, qvel)
+    S, I6, v, c, xipos = st.S, st.I6, st.v, st.c, st.kin.xipos
+    F, T = xfrc_applied[:, :3], xfrc_applied[:, 3:]
+    p_body = _cross_force(v, jnp.einsum("bij,bj->bi", I6, v)) - jnp.concatenate([T + jnp.cross(xipos, F), F], -1)
+    link = jnp.asarray(tree.link, dtype)  # (nv, nbody): which DOF's link carries each body
+    IA = jnp.einsum("db,bij->dij", link, I6)
+    pA = link @ p_body
+    diag = m.dof_armature + dt * damping  # implicitfast: (M + Δt·D) q̈ = f
+    qacc = _accelerations(_key(m))(S, c, IA, pA, qfrc_applied - damping * qvel, diag, _gravity(m, dtype))
     qvel_new = qvel + dt * qacc
 
     # positions: hinges add Δt q̇' (one scatter for all); a free joint's quaternion rotates by its
