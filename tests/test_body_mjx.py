@@ -203,6 +203,8 @@ def test_tree_step_derivative_matches_autodiff_of_the_recursion():
             return out
 
         (ref_t, ref_ct), (new_t, new_ct) = both(*x)
+        # the step does go through the hand-written rule
+        assert "custom_jvp_call" in str(jax.make_jaxpr(functools.partial(qacc, True))(*x))
     ref_t, new_t = np.asarray(ref_t), np.asarray(new_t)
     assert np.all(np.isfinite(new_t)) and np.max(np.abs(ref_t)) > 0
     assert np.max(np.abs(new_t - ref_t)) <= 1e-9 * np.max(np.abs(ref_t)), np.max(np.abs(new_t - ref_t))

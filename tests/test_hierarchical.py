@@ -76,3 +76,37 @@ def test_one_subject_is_refused(tmp_path, capsys):
     assert rc == 2 and "at least 2 subjects" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
+
+
+def test_a_failed_extrapolation_falls_back_and_a_failed_em_step_is_one_error(monkeypatch):
+    """SQUAREM's fallback: when the extrapolated EM step fails (here: a singular precision on the
+    third EM step, the first extrapolated one), the fit goes on from the second plain step and counts
+    it; when every EM step fails, one InputError, not a traceback."""
+    import numpy as np
+
+    import jaxelbow.fit.hierarchical as hmod
+
+    data, _ = population_volunteers(MEAN, {"kp_closed": 0.3}, n_subjects=3, seed=2, conditions=CONDS)
+    refs = references_from_responses(data, ELBOW.default_protocol)
+    st = make_structure(ELBOW, "paper", CONDS)
+    pooled = fit(refs, st, starts=1, max_steps=1, progress=False)
+    subjects = {s: AVERAGE_SUBJECT for s in (1, 2, 3)}
+    real, calls = hmod._inverse_batch, []
+
+    def failing_on(which):
+        def inv(H):
+            calls.append(1)
+            if which(len(calls)):
+                raise np.linalg.LinAlgError("singular (test)")
+            return real(H)
+        return inv
+
+    monkeypatch.setattr(hmod, "_inverse_batch", failing_on(lambda n: n == 3))
+    h = hierarchical_fit(pooled, data, refs, subjects, max_iter=6, progress=False)
+    assert h.extrapolations_rejected == 1 and h.iterations == 6
+    assert all(np.isfinite(v) for v in h.mean.values()) and all(np.isfinite(h.tau_u))
+    assert h.to_dict()["extrapolations_rejected"] == 1
+    calls.clear()
+    monkeypatch.setattr(hmod, "_inverse_batch", failing_on(lambda n: True))
+    with pytest.raises(InputError, match="EM step failed"):
+        hierarchical_fit(pooled, data, refs, subjects, max_iter=6, progress=False)

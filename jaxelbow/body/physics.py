@@ -537,7 +537,7 @@ def _aba(tree: _Tree, S, c, IA, pA, tau, diag, a_g):
 
 def _aba_solve(tree: _Tree, S, U, D, g):
     """x of (M + diag) x = g from the factors of :func:`_aba` (its passes with no velocity terms,
-    no bias and no gravity; M + diag is symmetric, so this is also the transposed solve)."""
+    no bias and no gravity)."""
     nv = len(tree.dof_body)
     Sd, Ud, Dd, g = list(S), list(U), list(D), list(g)
     pA, u = [None] * nv, [None] * nv
@@ -572,7 +572,9 @@ def _accelerations(key):
     (:func:`_residual`) and one solve with the forward pass's factors (:func:`_aba_solve`), both linear
     in the tangents, so reverse mode is their transpose. Differentiating the articulated-body
     recursion op by op (its 6×6 updates per DOF) instead made the gradient of a rollout about 8
-    forward times (docs/body.md)."""
+    forward times (docs/body.md). It equals the derivative of :func:`_aba` for symmetric tangents of
+    ``IA`` (the recursion assumes IA symmetric); every ``IA`` here is ``link @ I6`` with symmetric
+    I6, so every tangent that reaches it is."""
     tree = _tree_of(key)
 
     @jax.custom_jvp
@@ -590,7 +592,8 @@ def _accelerations(key):
 
 def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
     _check_model(m)
-    tree = _tree_of(_key(m))
+    key = _key(m)
+    tree = _tree_of(key)
     dtype = qpos.dtype
     dt = m.opt.timestep
     st = _state(m, tree, qpos, qvel)
@@ -601,7 +604,7 @@ def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
     IA = jnp.einsum("db,bij->dij", link, I6)
     pA = link @ p_body
     diag = m.dof_armature + dt * damping  # implicitfast: (M + Δt·D) q̈ = f
-    qacc = _accelerations(_key(m))(S, c, IA, pA, qfrc_applied - damping * qvel, diag, _gravity(m, dtype))
+    qacc = _accelerations(key)(S, c, IA, pA, qfrc_applied - damping * qvel, diag, _gravity(m, dtype))
     qvel_new = qvel + dt * qacc
 
     # positions: hinges add Δt q̇' (one scatter for all); a free joint's quaternion rotates by its

@@ -92,6 +92,7 @@ class Hierarchical:
     mu_u: np.ndarray = field(repr=False)
     tau_u: np.ndarray = field(repr=False)
     warnings: list = field(default_factory=list)
+    extrapolations_rejected: int = 0  # SQUAREM extrapolations that failed (a plain EM step taken instead)
 
     def to_dict(self) -> dict:
         def num(d):
@@ -104,6 +105,7 @@ class Hierarchical:
                       "+/- t (sum 1/(tau^2 + v_s))^-1/2 with v_s the independent estimates' variances; spread "
                       "tau sqrt(S/chi2(S-1)) where the data carry >= half of tau^2, else (0, open)",
             "level": self.level, "iterations": self.iterations, "converged": self.converged,
+            "extrapolations_rejected": self.extrapolations_rejected,
             "subjects": [int(s) for s in self.subjects], "units": dict(self.units),
             "population_mean": num(self.mean), "population_mean_interval": num(self.mean_interval),
             "population_spread_u": num(self.spread_u), "population_spread_interval_u": num(self.spread_interval_u),
@@ -290,6 +292,7 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
         # no further than a factor e² (a spread that is not zero, extrapolated to the floor, would stay
         # there: EM does not move a spread of zero)
         step_max = np.concatenate([np.full(n_mu, 5.0), np.full(n_mu, 2.0), np.full(len(prob.conds), 5.0)])
+        rejected = 0
         try:
             while it < max_iter:
                 x1, delta = em_step(x)
@@ -312,6 +315,7 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
                     ok = False
                 if not ok:  # the extrapolation failed: go on from the second plain step
                     uh, rj, x_new, delta = keep
+                    rejected += 1
                 x = x_new
                 if delta < tol:
                     break
@@ -379,7 +383,7 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
         independent_spread_u={k: float(np.std(u_ind[:, j], ddof=1)) for j, k in enumerate(names)},
         hierarchical_spread_u={k: float(np.std(uh[:, j], ddof=1)) for j, k in enumerate(names)},
         noise_sd={c: float(1 / math.sqrt(v)) for c, v in zip(prob.conds, prob.inv_var)},
-        iterations=it, converged=converged, level=level, mu_u=mu, tau_u=tau,
+        iterations=it, converged=converged, level=level, mu_u=mu, tau_u=tau, extrapolations_rejected=rejected,
     )
     if not converged:
         out.warnings.append(f"the population fit did not converge in {max_iter} EM steps (last change {delta:.2g})")
