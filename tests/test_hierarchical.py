@@ -79,9 +79,9 @@ def test_one_subject_is_refused(tmp_path, capsys):
 
 
 def test_a_failed_extrapolation_falls_back_and_a_failed_em_step_is_one_error(monkeypatch):
-    """SQUAREM's fallback: when the extrapolated EM step fails (here: a singular precision on the
-    third EM step, the first extrapolated one), the fit goes on from the second plain step and counts
-    it; when every EM step fails, one InputError, not a traceback."""
+    """SQUAREM's fallback: when an extrapolated EM step fails (here the first by a singular precision,
+    the second by a non-finite one), the fit goes on from the second plain step and counts it; when
+    every EM step fails, one InputError, not a traceback."""
     import numpy as np
 
     import jaxelbow.fit.hierarchical as hmod
@@ -93,20 +93,21 @@ def test_a_failed_extrapolation_falls_back_and_a_failed_em_step_is_one_error(mon
     subjects = {s: AVERAGE_SUBJECT for s in (1, 2, 3)}
     real, calls = hmod._inverse_batch, []
 
-    def failing_on(which):
-        def inv(H):
-            calls.append(1)
-            if which(len(calls)):
-                raise np.linalg.LinAlgError("singular (test)")
-            return real(H)
-        return inv
+    def inv(H):  # the 3rd call (the first extrapolated step) raises, the 6th (the second) gives NaN
+        calls.append(1)
+        if len(calls) == 3:
+            raise np.linalg.LinAlgError("singular (test)")
+        return real(H) * (np.nan if len(calls) == 6 else 1.0)
 
-    monkeypatch.setattr(hmod, "_inverse_batch", failing_on(lambda n: n == 3))
-    h = hierarchical_fit(pooled, data, refs, subjects, max_iter=6, progress=False)
-    assert h.extrapolations_rejected == 1 and h.iterations == 6
+    monkeypatch.setattr(hmod, "_inverse_batch", inv)
+    h = hierarchical_fit(pooled, data, refs, subjects, max_iter=8, progress=False)
+    assert len(calls) >= 6 and h.extrapolations_rejected == 2
     assert all(np.isfinite(v) for v in h.mean.values()) and all(np.isfinite(h.tau_u))
-    assert h.to_dict()["extrapolations_rejected"] == 1
-    calls.clear()
-    monkeypatch.setattr(hmod, "_inverse_batch", failing_on(lambda n: True))
+    assert h.to_dict()["extrapolations_rejected"] == 2
+
+    def always(H):
+        raise np.linalg.LinAlgError("singular (test)")
+
+    monkeypatch.setattr(hmod, "_inverse_batch", always)
     with pytest.raises(InputError, match="EM step failed"):
         hierarchical_fit(pooled, data, refs, subjects, max_iter=6, progress=False)

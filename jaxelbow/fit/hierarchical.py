@@ -92,7 +92,7 @@ class Hierarchical:
     mu_u: np.ndarray = field(repr=False)
     tau_u: np.ndarray = field(repr=False)
     warnings: list = field(default_factory=list)
-    extrapolations_rejected: int = 0  # SQUAREM extrapolations that failed (a plain EM step taken instead)
+    extrapolations_rejected: int = 0  # SQUAREM extrapolations that failed (the fit went on from the second plain step)
 
     def to_dict(self) -> dict:
         def num(d):
@@ -329,15 +329,19 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
         converged = bool(delta < tol)
         mu, tau, prob.inv_var = x[:n_mu], np.exp(x[n_mu:2 * n_mu]), np.exp(x[2 * n_mu:])
         prob.population = (mu, tau)
-        uh, _, _, conv_h, r, J = _lm(prob, uh, batch=True, max_iter=30, at_u0=rj)
-        _, H = prob.normal_equations(uh, r, J)
-        C = _inverse_batch(H)
-        # the independent fits again at the population fit's noise SDs, for the comparison and the
-        # intervals of the population mean and spread
-        prob.population = None
-        u_ind, _, _, conv_ind, r_ind, J_ind = _lm(prob, u_ind, batch=True, max_iter=60)
-        _, H_ind = prob.normal_equations(u_ind, r_ind, J_ind)
-        C_ind = _inverse_batch(H_ind)
+        try:
+            uh, _, _, conv_h, r, J = _lm(prob, uh, batch=True, max_iter=30, at_u0=rj)
+            _, H = prob.normal_equations(uh, r, J)
+            C = _inverse_batch(H)
+            # the independent fits again at the population fit's noise SDs, for the comparison and the
+            # intervals of the population mean and spread
+            prob.population = None
+            u_ind, _, _, conv_ind, r_ind, J_ind = _lm(prob, u_ind, batch=True, max_iter=60)
+            _, H_ind = prob.normal_equations(u_ind, r_ind, J_ind)
+            C_ind = _inverse_batch(H_ind)
+        except np.linalg.LinAlgError:
+            raise InputError("the population fit's posterior precision is singular at its end point; "
+                             "check the data and the bounds") from None
 
     z = float(norm.ppf((1 + level) / 2))
     tq = float(student.ppf((1 + level) / 2, S - 1))
