@@ -9,7 +9,7 @@ source or marked a choice); the geometry is placed once from the occupant's refe
 Elements (model frame: x forward, y left, z up; the vehicle is the world):
 
 * ``plane`` (seat pan, seat back and its side wings, floor): a one-sided plane through the sites'
-  reference positions (shifted by ``offset`` along the normal); force n·(k·eps·softplus(d/eps) +
+  reference positions (moved back by ``offset`` against the normal: a gap); force n·(k·eps·softplus(d/eps) +
   c·max(−v·n, 0)·σ(d/eps)) with d the penetration, plus smooth Coulomb friction
   −μ·N·tanh(v_t / v_s) on the tangential velocity and, where ``kt_n_per_m`` is given, a tangential
   spring to the reference position while in contact (the cushion's shear: a smoothed friction
