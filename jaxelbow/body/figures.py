@@ -107,15 +107,21 @@ def plot_body_run(path, out, title: str, *, literature: bool = False):
     for i, (name, lab) in enumerate((("head", "head CoG"), ("t1", "T1"), ("chest", "upper sternum"),
                                      ("pelvis", "pelvis (H-point)"))):
         ax_x.plot(t_ms, pts[:, i, 0], label=lab, color=f"C{i}")
+        if name in ("head", "pelvis"):  # lateral (J211 y, to the right): dashed
+            ax_x.plot(t_ms, pts[:, i, 1], color=f"C{i}", ls="--", lw=1.0)  # said by the axis label
         if literature and name in _CARLSSON_2011:
             m, sd = _CARLSSON_2011[name]
             ax_x.errorbar([t_ms[-1] * (1.04 + 0.03 * i)], [m], yerr=[sd], fmt="s", color=f"C{i}", capsize=3,
                           label=f"{lab}: real-traffic braking peak ± SD (Carlsson & Davidsson 2011; milder load)")
-    ax_x.set_ylabel("forward displacement [mm]")
+    ax_x.set_ylabel("forward, right (--) [mm]")
     ax_x.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False)
-    ax_a.plot(t_ms, -np.degrees(np.asarray(out.head_angle)[:, 1]), label="head")
-    ax_a.plot(t_ms, -np.degrees(np.asarray(out.torso_angle)[:, 1]), label="torso (thorax)")
-    ax_a.set_ylabel("flexion in space [deg]")
+    ax_a.plot(t_ms, -np.degrees(np.asarray(out.head_angle)[:, 1]), label="head", color="C0")
+    ax_a.plot(t_ms, -np.degrees(np.asarray(out.torso_angle)[:, 1]), label="torso (thorax)", color="C1")
+    # J211 roll (about x forward, y right, z down): positive lowers the right side
+    ax_a.plot(t_ms, np.degrees(np.asarray(out.head_angle)[:, 0]), color="C0", ls="--", lw=1.0, label="head, lean right")
+    ax_a.plot(t_ms, np.degrees(np.asarray(out.torso_angle)[:, 0]), color="C1", ls="--", lw=1.0,
+              label="torso, lean right")
+    ax_a.set_ylabel("flexion, lean right (--) [deg]")
     ax_a.legend(fontsize=7)
     ax_b.plot(t_ms, np.asarray(out.belt_force), color="k")
     ax_b.set_ylabel("belt force [N]")
