@@ -181,14 +181,8 @@ def test_tree_step_derivative_matches_autodiff_of_the_recursion():
             if custom:  # the step's: q̈ = (q̇' − q̇)/Δt
                 return (physics.step(mm, qpos, qvel, qfrc, xfrc, damping)[1] - qvel) / mm.opt.timestep
             tree = physics._tree_of(physics._key(mm))
-            st = physics._state(mm, tree, qpos, qvel)
-            F, T = xfrc[:, :3], xfrc[:, 3:]
-            p = physics._cross_force(st.v, jnp.einsum("bij,bj->bi", st.I6, st.v)) - jnp.concatenate(
-                [T + jnp.cross(st.kin.xipos, F), F], -1)
-            link = jnp.asarray(tree.link)
-            return physics._aba(tree, st.S, st.c, jnp.einsum("db,bij->dij", link, st.I6), link @ p,
-                                qfrc - damping * qvel, mm.dof_armature + mm.opt.timestep * damping,
-                                physics._gravity(mm, qpos.dtype))[0]
+            st = physics._state(mm, tree, qpos, qvel)  # the recursion on the step's own inputs
+            return physics._aba(tree, *physics._aba_inputs(mm, tree, st, qvel, qfrc, xfrc, damping, qpos.dtype))[0]
 
         # one random tangent and one random cotangent
         t = [jnp.asarray(rng.normal(size=a.shape)) for a in x]

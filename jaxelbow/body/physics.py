@@ -590,21 +590,26 @@ def _accelerations(key):
     return accelerations
 
 
+def _aba_inputs(m, tree: _Tree, st: _State, qvel, qfrc_applied, xfrc_applied, damping, dtype):
+    """The arguments (S, c, IA, pA, tau, diag, a_g) of :func:`_aba` for the state ``st``: each DOF's
+    link inertia and bias force (xfrc_applied at the bodies' CoM), the applied torques less the
+    damping, and implicitfast's diagonal armature + Δt·D (``dtype``: the state's)."""
+    S, I6, v, xipos = st.S, st.I6, st.v, st.kin.xipos
+    F, T = xfrc_applied[:, :3], xfrc_applied[:, 3:]
+    p_body = _cross_force(v, jnp.einsum("bij,bj->bi", I6, v)) - jnp.concatenate([T + jnp.cross(xipos, F), F], -1)
+    link = jnp.asarray(tree.link, dtype)  # (nv, nbody): which DOF's link carries each body
+    diag = m.dof_armature + m.opt.timestep * damping  # implicitfast: (M + Δt·D) q̈ = f
+    return (S, st.c, jnp.einsum("db,bij->dij", link, I6), link @ p_body, qfrc_applied - damping * qvel, diag,
+            _gravity(m, dtype))
+
+
 def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
     _check_model(m)
     key = _key(m)
     tree = _tree_of(key)
-    dtype = qpos.dtype
     dt = m.opt.timestep
     st = _state(m, tree, qpos, qvel)
-    S, I6, v, c, xipos = st.S, st.I6, st.v, st.c, st.kin.xipos
-    F, T = xfrc_applied[:, :3], xfrc_applied[:, 3:]
-    p_body = _cross_force(v, jnp.einsum("bij,bj->bi", I6, v)) - jnp.concatenate([T + jnp.cross(xipos, F), F], -1)
-    link = jnp.asarray(tree.link, dtype)  # (nv, nbody): which DOF's link carries each body
-    IA = jnp.einsum("db,bij->dij", link, I6)
-    pA = link @ p_body
-    diag = m.dof_armature + dt * damping  # implicitfast: (M + Δt·D) q̈ = f
-    qacc = _accelerations(key)(S, c, IA, pA, qfrc_applied - damping * qvel, diag, _gravity(m, dtype))
+    qacc = _accelerations(key)(*_aba_inputs(m, tree, st, qvel, qfrc_applied, xfrc_applied, damping, qpos.dtype))
     qvel_new = qvel + dt * qacc
 
     # positions: hinges add Δt q̇' (one scatter for all); a free joint's quaternion rotates by its
