@@ -3,11 +3,12 @@
 ``--datasets`` SYNTHETIC datasets from the paper structure's own PID model with known values
 (``jaxelbow.synth.structured_volunteers``: 5 subjects × 4 conditions × 2 trials, 30 frames/s, 1.5 mm
 noise, one seed each); on each, the CORA fit (``--starts`` starts), the Laplace intervals and a NUTS
-posterior (``--chains`` × ``--draws`` after ``--warmup``). Counted: how many of the datasets' 95 %
+posterior (``--chains`` × ``--draws`` after ``--warmup``, dense mass matrix, target acceptance
+``--target-accept``). Counted: how many of the datasets' 95 %
 intervals cover each generating value, against the binomial range a nominal 95 % coverage gives
 (the central 95 % of Binomial(datasets, 0.95)). Writes ``benchmarks/results/nuts_coverage.json``.
 
-    python benchmarks/nuts_coverage.py [--datasets 8] [--chains 2] [--warmup 150] [--draws 200]
+    python benchmarks/nuts_coverage.py [--datasets 8] [--chains 4] [--warmup 400] [--draws 500] [--target-accept 0.95]
 """
 
 from __future__ import annotations
@@ -39,9 +40,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--datasets", type=int, default=8)
     ap.add_argument("--starts", type=int, default=4)
-    ap.add_argument("--chains", type=int, default=2)
-    ap.add_argument("--warmup", type=int, default=150)
-    ap.add_argument("--draws", type=int, default=200)
+    ap.add_argument("--chains", type=int, default=4)
+    ap.add_argument("--warmup", type=int, default=400)
+    ap.add_argument("--draws", type=int, default=500)
+    ap.add_argument("--target-accept", type=float, default=0.95)
     args = ap.parse_args()
     st = make_structure(ELBOW, "paper")
     names = [q.name for q in st.free_quantities]
@@ -57,18 +59,23 @@ def main():
             res = fit(refs, st, starts=args.starts, max_steps=150, seed=i, progress=False)
             unc = laplace(res, samples, profile_points=5)
             post = nuts(res, samples, unc, chains=args.chains, warmup=args.warmup, draws=args.draws, seed=i,
-                        progress=False)
+                        target_accept=args.target_accept, progress=False)
             row = {"seed": 100 + i, "converged": bool(post and post["converged"]),
                    "max_rhat": max(v for v in post["rhat"].values() if v is not None) if post else None,
                    "divergences": post["divergences"] if post else None, "wall_s": time.perf_counter() - t0}
+            missed = []
             for k in names:
                 lo, hi = post["intervals"][k] if post else (float("nan"), float("nan"))
                 cover["nuts"][k] += int(lo <= TRUTH[k] <= hi)
+                missed += [] if lo <= TRUTH[k] <= hi else [k]
                 llo, lhi = unc.intervals[k]
                 cover["laplace"][k] += int(llo <= TRUTH[k] <= lhi)
+            row["nuts_missed"] = missed
+            row["min_ess"] = min(v for v in post["ess"].values() if v is not None) if post else None
             runs.append(row)
             print(f"dataset {i + 1}/{args.datasets}: {row['wall_s']:.0f} s, max R-hat {row['max_rhat']:.3f}, "
-                  f"{row['divergences']} divergent", flush=True)
+                  f"min ESS {row['min_ess']:.0f}, {row['divergences']} divergent, NUTS intervals missing the truth: "
+                  f"{', '.join(missed) or 'none'}", flush=True)
     n = args.datasets
     lo_ok, hi_ok = int(binom.ppf(0.025, n, 0.95)), int(binom.ppf(0.975, n, 0.95))
     rows = [[k, f"{TRUTH[k]:g}", f"{cover['nuts'][k]}/{n}", f"{cover['laplace'][k]}/{n}"] for k in names]
@@ -80,14 +87,18 @@ def main():
     targets = [_results.target(f"NUTS 95 % intervals covering {k} (of {n})", cover["nuts"][k],
                                f"{lo_ok}-{hi_ok} (Binomial({n}, 0.95), central 95 %)",
                                lo_ok <= cover["nuts"][k] <= hi_ok) for k in names]
+    targets.append(_results.target("runs converged (every R-hat <= 1.01, no divergent transition)", f"{n_conv}/{n}",
+                                   f"{n}/{n}", n_conv == n))
     _results.print_targets(targets)
     title = (f"{n} SYNTHETIC datasets from the paper structure's own model (5 subjects x 4 conditions x 2 trials, "
-             f"1.5 mm noise), NUTS {args.chains} x {args.draws} after {args.warmup} per dataset; {n_conv} of {n} "
+             f"1.5 mm noise), NUTS {args.chains} x {args.draws} after {args.warmup} per dataset (dense mass matrix, target acceptance {args.target_accept:g}); {n_conv} of {n} "
              f"runs converged by R-hat <= 1.01 and no divergence; {time.perf_counter() - t_all:.0f} s in all")
     md = _results.md_table(["quantity", "generating value", "NUTS intervals covering it", "Laplace intervals covering it"],
                            rows)
     readme = [_results.caption(title), "", *md, "", *_results.target_lines(targets)]
     _results.write("nuts_coverage", {"rows": runs, "coverage": cover, "truth": TRUTH, "targets": targets,
+                                     "settings": {"chains": args.chains, "warmup": args.warmup, "draws": args.draws,
+                                                  "target_accept": args.target_accept, "mass_matrix": "dense"},
                                      "readme": readme})
 
 

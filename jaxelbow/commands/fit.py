@@ -54,8 +54,11 @@ def register(sub) -> None:
                    help="also sample the full posterior by NUTS (blackjax; minutes: docs/fitting.md), with R-hat and "
                    "effective sample sizes")
     p.add_argument("--chains", type=int, default=4, help="NUTS chains (default 4)")
-    p.add_argument("--warmup", type=int, default=300, help="NUTS warm-up steps per chain (default 300)")
+    p.add_argument("--warmup", type=int, default=400, help="NUTS warm-up steps per chain (default 400)")
     p.add_argument("--draws", type=int, default=500, help="NUTS draws per chain (default 500)")
+    p.add_argument("--target-accept", type=float, default=0.95,
+                   help="NUTS warm-up's target mean acceptance, between 0 and 1 (default 0.95; higher: smaller steps, "
+                   "fewer divergent transitions, slower)")
     p.add_argument("--out", help="output directory for fit.json and fit.png (default ./fit_results; never inside "
                    "the data folder or the shipped package data unless named here)")
     p.add_argument("--no-plot", action="store_true", help="do not write the figure")
@@ -104,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
     for name, v, lo in (("--chains", args.chains, 2), ("--warmup", args.warmup, 10), ("--draws", args.draws, 10)):
         if v < lo:
             raise InputError(f"{name} {v!r} must be >= {lo}")
+    if not 0 < args.target_accept < 1:
+        raise InputError(f"--target-accept {args.target_accept!r} must be between 0 and 1")
     if not 0 <= args.seed < 2 ** 63:
         raise InputError(f"--seed {args.seed!r} must be from 0 to 2**63 - 1")
     from ..dataset import is_synthetic
@@ -154,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
 
         post = nuts(result, samples, unc, subject=subject, protocol=protocol,
                     chains=args.chains, warmup=args.warmup, draws=args.draws, seed=args.seed, level=args.level,
-                    progress=not args.no_progress and (sys.stderr.isatty() or not args.json))
+                    target_accept=args.target_accept, progress=not args.no_progress and (sys.stderr.isatty() or not args.json))
     sens = ident = None
     if args.sensitivity:
         from ..fit.analysis import identifiability, sensitivity

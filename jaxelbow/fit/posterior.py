@@ -4,10 +4,14 @@ The target is the posterior of :mod:`.uncertainty` in the unconstrained coordina
 noise SDs integrated out under a Jeffreys prior p(σ_c) ∝ 1/σ_c, which gives exactly the profiled
 form used there: log p(u | y) = −Σ_c N_c/2 · log RSS_c(u) + Σ_i log σ(u_i)(1 − σ(u_i)) + const.
 
-NUTS (blackjax, window adaptation of step size and a diagonal mass matrix) runs on
-z = L⁻¹(u − u_MAP), with L the Cholesky factor of the Laplace covariance, so that the sampler sees a
-roughly standard Normal: without it the posterior's scales (a gain known to 0.3 %, a damping to a
-factor of 3) and its correlations make each NUTS step take hundreds of leapfrog steps. The chains
+NUTS (blackjax, window adaptation of the step size to a target acceptance of 0.95 and of a dense
+mass matrix) runs on z = L⁻¹(u − u_MAP), with L the Cholesky factor of the Laplace covariance, so
+that the sampler sees a roughly standard Normal: without it the posterior's scales (a gain known to
+0.3 %, a damping to a factor of 3) and its correlations make each NUTS step take hundreds of
+leapfrog steps. Whitening at the MAP is not enough where a quantity is poorly determined: along
+the stiffness ridge the posterior in z is skewed, shifted and up to about 5 times wider than the
+Laplace step says, in a direction that is not an axis of z, so the dense mass matrix is adapted
+rather than a diagonal one (docs/fitting.md#the-full-posterior). The chains
 start dispersed around the MAP (z ~ N(0, 1.5² I)), are vmapped and run in blocks with a
 progress bar. Convergence: rank-normalised split R-hat (Vehtari et al. 2021) ≤ 1.01 for every
 quantity and no divergent transition; a
@@ -34,10 +38,12 @@ RHAT_MAX = 1.01
 
 
 def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, subject=None, protocol=None,
-         chains: int = 4, warmup: int = 300, draws: int = 500, seed: int = 0, level: float = 0.95,
-         progress: bool = True) -> dict:
+         chains: int = 4, warmup: int = 400, draws: int = 500, seed: int = 0, level: float = 0.95,
+         target_accept: float = 0.95, dense_mass: bool = True, progress: bool = True) -> dict:
     """Posterior draws of the free quantities of ``result`` (module docstring); ``laplace_result``
-    supplies the MAP and the preconditioner. Returns intervals, medians, R-hat, ESS, divergences."""
+    supplies the MAP and the preconditioner. ``target_accept``: the warm-up's target mean acceptance
+    (smaller steps where it is higher); ``dense_mass``: adapt a dense mass matrix (False: a diagonal
+    one). Returns intervals, medians, R-hat, ESS, divergences."""
     try:
         import blackjax
         from blackjax.diagnostics import ess_bulk, rhat as split_rhat
@@ -46,6 +52,8 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
     for name, v, lo in (("chains", chains, 2), ("warmup", warmup, 10), ("draws", draws, 10)):
         if not (isinstance(v, int) and v >= lo):
             raise InputError(f"{name}={v!r} must be an integer >= {lo}")
+    if not (isinstance(target_accept, (int, float)) and 0 < target_accept < 1):
+        raise InputError(f"target_accept={target_accept!r} must be a number between 0 and 1")
     model = result.structure.model
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
@@ -73,7 +81,8 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
         key = jax.random.PRNGKey(seed)
         k_init, k_warm, k_draw = jax.random.split(key, 3)
         init = 1.5 * jax.random.normal(k_init, (chains, len(free)), dtype=jnp.float64)
-        adapt = blackjax.window_adaptation(blackjax.nuts, logdensity, is_mass_matrix_diagonal=True)
+        adapt = blackjax.window_adaptation(blackjax.nuts, logdensity, is_mass_matrix_diagonal=not dense_mass,
+                                           target_acceptance_rate=float(target_accept))
         bar = progress_bar(total=1 + 10, desc="posterior", unit="block", enabled=progress, leave=False, mininterval=0.5)
 
         @jax.jit
@@ -126,9 +135,11 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
                      f"target <= {RHAT_MAX}; {divergences} divergent transitions, target 0): its intervals are not "
                      "reliable; more --warmup/--draws")
     return {
-        "method": "nuts", "sampler": "blackjax NUTS, window adaptation, Laplace-preconditioned",
+        "method": "nuts", "sampler": f"blackjax NUTS, window adaptation ({'dense' if dense_mass else 'diagonal'} mass matrix, "
+                                 f"target acceptance {target_accept:g}), Laplace-preconditioned",
         "target": "the posterior of the Laplace section with the noise SDs integrated out (Jeffreys prior)",
         "chains": chains, "warmup": warmup, "draws": draws, "seed": seed, "level": level,
+        "target_accept": float(target_accept), "mass_matrix": "dense" if dense_mass else "diagonal",
         "intervals": {k: [float(x) for x in np.percentile(v, q)] for k, v in values.items()},
         "median": {k: float(np.median(v)) for k, v in values.items()},
         "rhat": {k: _num(rhat[i]) for i, k in enumerate(free)},
