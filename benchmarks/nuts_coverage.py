@@ -7,6 +7,7 @@ posterior (``--chains`` × ``--draws`` after ``--warmup``, dense mass matrix, ta
 ``--target-accept``). Counted: how many of the datasets' 95 %
 intervals cover each generating value, against the binomial range a nominal 95 % coverage gives
 (the central 95 % of Binomial(datasets, 0.95)). Writes ``benchmarks/results/nuts_coverage.json``.
+With the defaults each dataset takes about 10–13 minutes on a 2-core machine (1.5 hours in all).
 
     python benchmarks/nuts_coverage.py [--datasets 8] [--chains 4] [--warmup 400] [--draws 500] [--target-accept 0.95]
 """
@@ -48,6 +49,7 @@ def main():
     st = make_structure(ELBOW, "paper")
     names = [q.name for q in st.free_quantities]
     cover = {"nuts": {k: 0 for k in names}, "laplace": {k: 0 for k in names}}
+    mass = None
     runs = []
     t_all = time.perf_counter()
     with jax.enable_x64(True):
@@ -60,22 +62,23 @@ def main():
             unc = laplace(res, samples, profile_points=5)
             post = nuts(res, samples, unc, chains=args.chains, warmup=args.warmup, draws=args.draws, seed=i,
                         target_accept=args.target_accept, progress=False)
-            row = {"seed": 100 + i, "converged": bool(post and post["converged"]),
-                   "max_rhat": max(v for v in post["rhat"].values() if v is not None) if post else None,
-                   "divergences": post["divergences"] if post else None, "wall_s": time.perf_counter() - t0}
+            mass = post["mass_matrix"]
+            row = {"seed": 100 + i, "converged": bool(post["converged"]),
+                   "max_rhat": max((v for v in post["rhat"].values() if v is not None), default=None),
+                   "min_ess": min((v for v in post["ess"].values() if v is not None), default=None),
+                   "divergences": post["divergences"], "wall_s": time.perf_counter() - t0}
             missed = []
             for k in names:
-                lo, hi = post["intervals"][k] if post else (float("nan"), float("nan"))
+                lo, hi = post["intervals"][k]
                 cover["nuts"][k] += int(lo <= TRUTH[k] <= hi)
                 missed += [] if lo <= TRUTH[k] <= hi else [k]
                 llo, lhi = unc.intervals[k]
                 cover["laplace"][k] += int(llo <= TRUTH[k] <= lhi)
             row["nuts_missed"] = missed
-            row["min_ess"] = min(v for v in post["ess"].values() if v is not None) if post else None
             runs.append(row)
-            print(f"dataset {i + 1}/{args.datasets}: {row['wall_s']:.0f} s, max R-hat {row['max_rhat']:.3f}, "
-                  f"min ESS {row['min_ess']:.0f}, {row['divergences']} divergent, NUTS intervals missing the truth: "
-                  f"{', '.join(missed) or 'none'}", flush=True)
+            print(f"dataset {i + 1}/{args.datasets}: {row['wall_s']:.0f} s, max R-hat {_fmt(row['max_rhat'], '.3f')}, "
+                  f"min ESS {_fmt(row['min_ess'], '.0f')}, {row['divergences']} divergent, NUTS intervals missing "
+                  f"the truth: {', '.join(missed) or 'none'}", flush=True)
     n = args.datasets
     lo_ok, hi_ok = int(binom.ppf(0.025, n, 0.95)), int(binom.ppf(0.975, n, 0.95))
     rows = [[k, f"{TRUTH[k]:g}", f"{cover['nuts'][k]}/{n}", f"{cover['laplace'][k]}/{n}"] for k in names]
@@ -91,15 +94,19 @@ def main():
                                    f"{n}/{n}", n_conv == n))
     _results.print_targets(targets)
     title = (f"{n} SYNTHETIC datasets from the paper structure's own model (5 subjects x 4 conditions x 2 trials, "
-             f"1.5 mm noise), NUTS {args.chains} x {args.draws} after {args.warmup} per dataset (dense mass matrix, target acceptance {args.target_accept:g}); {n_conv} of {n} "
+             f"1.5 mm noise), NUTS {args.chains} x {args.draws} after {args.warmup} per dataset ({mass} mass matrix, target acceptance {args.target_accept:g}); {n_conv} of {n} "
              f"runs converged by R-hat <= 1.01 and no divergence; {time.perf_counter() - t_all:.0f} s in all")
     md = _results.md_table(["quantity", "generating value", "NUTS intervals covering it", "Laplace intervals covering it"],
                            rows)
     readme = [_results.caption(title), "", *md, "", *_results.target_lines(targets)]
     _results.write("nuts_coverage", {"rows": runs, "coverage": cover, "truth": TRUTH, "targets": targets,
                                      "settings": {"chains": args.chains, "warmup": args.warmup, "draws": args.draws,
-                                                  "target_accept": args.target_accept, "mass_matrix": "dense"},
+                                                  "target_accept": args.target_accept, "mass_matrix": mass},
                                      "readme": readme})
+
+
+def _fmt(x, spec):
+    return "-" if x is None else format(x, spec)
 
 
 if __name__ == "__main__":

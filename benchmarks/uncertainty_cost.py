@@ -5,7 +5,7 @@ Each stage runs as a user runs it (compilation included, a fresh function per st
 process, one after the other: ``jaxelbow.fit.fit`` (paper structure, ``--starts`` starts);
 ``jaxelbow.fit.uncertainty.laplace`` at its optimum (MAP, Laplace, profiles); a NUTS posterior of
 ``--chains`` chains × ``--draws`` draws after ``--warmup`` (``jaxelbow.fit.posterior.nuts``; short:
-the full default run is measured in docs/fitting.md); ``jaxelbow.fit.hierarchical.hierarchical_fit``
+a full run of the earlier sampler is measured in docs/fitting.md); ``jaxelbow.fit.hierarchical.hierarchical_fit``
 (all subjects, seeded by the same CORA fit). Writes ``benchmarks/results/uncertainty_cost.json``.
 
     python benchmarks/uncertainty_cost.py [--starts 32] [--chains 2] [--warmup 100] [--draws 100]

@@ -10,8 +10,8 @@ jax.config.update("jax_enable_x64", True)
 
 # The files whose tests take longest go first. pytest-xdist's `--dist loadfile` hands whole files to
 # the two workers in collection order (with `--no-loadscope-reorder`, set in pyproject.toml; its
-# default order is by number of tests, which put these few-but-long files last, so that one of them
-# ran alone on one worker at the end). Longest first, the other files fill in behind them. Order from
+# default order is by number of tests, which put most of these long files, with 1 to 11 tests
+# each, last, so that one of them ran alone on one worker at the end). Longest first, the other files fill in behind them. Order from
 # the `--durations` output of full runs on the 2-core CI machine (seconds per file, roughly: 280, 165,
 # 140, 130, 125, 75, 50, 40, 35, 35); a file not listed keeps its place after these.
 _LONGEST_FIRST = ("test_uncertainty.py", "test_hierarchical.py", "test_body_mjx.py", "test_body_rollout.py",

@@ -141,7 +141,7 @@ def test_fit_command_line(tmp_path, capsys, monkeypatch):
                       (["--bootstrap", "5", "--intervals", "none"], "--bootstrap 5 needs --intervals laplace"),
                       (["--posterior", "--intervals", "none"], "--posterior needs --intervals laplace"),
                       (["--posterior", "--chains", "1"], "--chains 1 must be >= 2"),
-                      (["--posterior", "--target-accept", "1.5"], "--target-accept 1.5 must be between 0 and 1"),
+                      (["--posterior", "--target-accept", "1.5"], "--target-accept 1.5 must be strictly between 0 and 1"),
                       (["--seed", str(2 ** 64)], "--seed 18446744073709551616 must be from 0 to 2**63 - 1")):
         assert main(["fit", "--data", str(tmp_path), "--out", str(tmp_path / "o3"), *args]) == 2
         err = capsys.readouterr().err.strip().splitlines()

@@ -239,5 +239,5 @@ def test_nuts_agrees_with_laplace_where_identified_and_not_where_the_profile_is_
     assert set(post["ess"]) == {kp, lat} and all(v > 20 for v in post["ess"].values()), post["ess"]
     with pytest.raises(je.InputError, match="chains=1 must be an integer >= 2"):
         nuts(result, s, u, chains=1)
-    with pytest.raises(je.InputError, match="target_accept=1.0 must be a number between 0 and 1"):
+    with pytest.raises(je.InputError, match="target_accept=1.0 must be a number strictly between 0 and 1"):
         nuts(result, s, u, target_accept=1.0)

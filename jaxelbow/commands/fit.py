@@ -57,7 +57,7 @@ def register(sub) -> None:
     p.add_argument("--warmup", type=int, default=400, help="NUTS warm-up steps per chain (default 400)")
     p.add_argument("--draws", type=int, default=500, help="NUTS draws per chain (default 500)")
     p.add_argument("--target-accept", type=float, default=0.95,
-                   help="NUTS warm-up's target mean acceptance, between 0 and 1 (default 0.95; higher: smaller steps, "
+                   help="NUTS warm-up's target mean acceptance, strictly between 0 and 1 (default 0.95; higher: smaller steps, "
                    "fewer divergent transitions, slower)")
     p.add_argument("--out", help="output directory for fit.json and fit.png (default ./fit_results; never inside "
                    "the data folder or the shipped package data unless named here)")
@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
         if v < lo:
             raise InputError(f"{name} {v!r} must be >= {lo}")
     if not 0 < args.target_accept < 1:
-        raise InputError(f"--target-accept {args.target_accept!r} must be between 0 and 1")
+        raise InputError(f"--target-accept {args.target_accept!r} must be strictly between 0 and 1")
     if not 0 <= args.seed < 2 ** 63:
         raise InputError(f"--seed {args.seed!r} must be from 0 to 2**63 - 1")
     from ..dataset import is_synthetic

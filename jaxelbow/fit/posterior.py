@@ -4,14 +4,15 @@ The target is the posterior of :mod:`.uncertainty` in the unconstrained coordina
 noise SDs integrated out under a Jeffreys prior p(σ_c) ∝ 1/σ_c, which gives exactly the profiled
 form used there: log p(u | y) = −Σ_c N_c/2 · log RSS_c(u) + Σ_i log σ(u_i)(1 − σ(u_i)) + const.
 
-NUTS (blackjax, window adaptation of the step size to a target acceptance of 0.95 and of a dense
-mass matrix) runs on z = L⁻¹(u − u_MAP), with L the Cholesky factor of the Laplace covariance, so
-that the sampler sees a roughly standard Normal: without it the posterior's scales (a gain known to
-0.3 %, a damping to a factor of 3) and its correlations make each NUTS step take hundreds of
-leapfrog steps. Whitening at the MAP is not enough where a quantity is poorly determined: along
-the stiffness ridge the posterior in z is skewed, shifted and up to about 5 times wider than the
-Laplace step says, in a direction that is not an axis of z, so the dense mass matrix is adapted
-rather than a diagonal one (docs/fitting.md#the-full-posterior). The chains
+NUTS (blackjax, window adaptation of the step size to a target acceptance, ``target_accept``
+(default 0.95), and of a dense mass matrix, ``dense_mass=False`` for a diagonal one) runs on
+z = L⁻¹(u − u_MAP), with L the Cholesky factor of the Laplace covariance, so that the sampler sees a
+roughly standard Normal: without it the posterior's scales (a gain known to 0.3 %, a damping to a
+factor of 3) and its correlations make each NUTS step take hundreds of leapfrog steps. Whitening at
+the MAP is not enough where a quantity is poorly determined: along the stiffness ridge the
+posterior in z is shifted from the MAP and about 2.8 times wider (in SD) than the Laplace step
+says, in a direction that is not an axis of z, so a dense mass matrix is adapted by default
+(docs/fitting.md#the-full-posterior). The chains
 start dispersed around the MAP (z ~ N(0, 1.5² I)), are vmapped and run in blocks with a
 progress bar. Convergence: rank-normalised split R-hat (Vehtari et al. 2021) ≤ 1.01 for every
 quantity and no divergent transition; a
@@ -20,6 +21,7 @@ run that misses either says so in one line and in ``fit.json`` (``converged``: f
 
 from __future__ import annotations
 
+import numbers
 import time
 
 import jax
@@ -52,8 +54,10 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
     for name, v, lo in (("chains", chains, 2), ("warmup", warmup, 10), ("draws", draws, 10)):
         if not (isinstance(v, int) and v >= lo):
             raise InputError(f"{name}={v!r} must be an integer >= {lo}")
-    if not (isinstance(target_accept, (int, float)) and 0 < target_accept < 1):
-        raise InputError(f"target_accept={target_accept!r} must be a number between 0 and 1")
+    if isinstance(target_accept, bool) or not isinstance(target_accept, numbers.Real) or not 0 < target_accept < 1:
+        raise InputError(f"target_accept={target_accept!r} must be a number strictly between 0 and 1")
+    if not isinstance(dense_mass, bool):
+        raise InputError(f"dense_mass={dense_mass!r} must be True or False")
     model = result.structure.model
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
@@ -133,7 +137,7 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
         worst = int(np.nanargmax(np.where(np.isfinite(rhat), rhat, np.inf)))
         warns.append(f"the posterior sampler did not converge (R-hat up to {float(rhat[worst]):.3f} for {free[worst]}, "
                      f"target <= {RHAT_MAX}; {divergences} divergent transitions, target 0): its intervals are not "
-                     "reliable; more --warmup/--draws")
+                     "reliable; more --warmup/--draws, and for divergent transitions a higher --target-accept")
     return {
         "method": "nuts", "sampler": f"blackjax NUTS, window adaptation ({'dense' if dense_mass else 'diagonal'} mass matrix, "
                                  f"target acceptance {target_accept:g}), Laplace-preconditioned",
