@@ -241,3 +241,5 @@ def test_nuts_agrees_with_laplace_where_identified_and_not_where_the_profile_is_
         nuts(result, s, u, chains=1)
     with pytest.raises(je.InputError, match="target_accept=1.0 must be a number strictly between 0 and 1"):
         nuts(result, s, u, target_accept=1.0)
+    with pytest.raises(je.InputError, match="dense_mass='diagonal' must be True or False"):
+        nuts(result, s, u, dense_mass="diagonal")
