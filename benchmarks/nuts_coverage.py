@@ -7,7 +7,7 @@ posterior (``--chains`` × ``--draws`` after ``--warmup``, dense mass matrix, ta
 ``--target-accept``). Counted: how many of the datasets' 95 %
 intervals cover each generating value, against the binomial range a nominal 95 % coverage gives
 (the central 95 % of Binomial(datasets, 0.95)). Writes ``benchmarks/results/nuts_coverage.json``.
-With the defaults each dataset takes about 10–13 minutes on a 2-core machine (1.5 hours in all).
+With the defaults each dataset took 10–19 minutes on a 2-core machine (100 minutes in all, 2026-12-20).
 
     python benchmarks/nuts_coverage.py [--datasets 8] [--chains 4] [--warmup 400] [--draws 500] [--target-accept 0.95]
 """
@@ -46,6 +46,8 @@ def main():
     ap.add_argument("--draws", type=int, default=500)
     ap.add_argument("--target-accept", type=float, default=0.95)
     args = ap.parse_args()
+    if args.datasets < 1:
+        ap.error(f"--datasets {args.datasets} must be >= 1")
     st = make_structure(ELBOW, "paper")
     names = [q.name for q in st.free_quantities]
     cover = {"nuts": {k: 0 for k in names}, "laplace": {k: 0 for k in names}}

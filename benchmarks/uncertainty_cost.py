@@ -56,9 +56,9 @@ def main():
                      f"{len(unc.profiles)} profile(s)"])
         t0 = time.perf_counter()
         post = nuts(res, samples, unc, chains=args.chains, warmup=args.warmup, draws=args.draws, progress=True)
-        rhat = max(v for v in post["rhat"].values() if v is not None) if post else float("nan")
+        rhat = max((v for v in post["rhat"].values() if v is not None), default=float("nan"))
         rows.append([f"+ NUTS {args.chains} x {args.draws} after {args.warmup}", time.perf_counter() - t0,
-                     f"max R-hat {rhat:.3f}, {post['divergences'] if post else '-'} divergent"])
+                     f"max R-hat {rhat:.3f}, {post['divergences']} divergent"])
         t0 = time.perf_counter()
         h = hierarchical_fit(res, responses, targets, progress=True)
         rows.append([f"+ hierarchical fit, {len(h.subjects)} subjects", time.perf_counter() - t0,

@@ -235,7 +235,8 @@ def test_nuts_agrees_with_laplace_where_identified_and_not_where_the_profile_is_
     nw = post["intervals"][lat][1] - post["intervals"][lat][0]
     assert nw > 1.5 * lw or nw < lw / 1.5, (post["intervals"][lat], u.intervals[lat])
     # short chains: not converged to 1.01, but a broken sampler would be far off
-    assert max(post["rhat"].values()) < 1.15, post["rhat"]
+    assert all(v is not None and v < 1.15 for v in post["rhat"].values()), post["rhat"]
+    assert post["mass_matrix"] == "dense" and post["target_accept"] == 0.95 and post["divergences"] >= 0
     assert set(post["ess"]) == {kp, lat} and all(v > 20 for v in post["ess"].values()), post["ess"]
     with pytest.raises(je.InputError, match="chains=1 must be an integer >= 2"):
         nuts(result, s, u, chains=1)

@@ -11,7 +11,7 @@ roughly standard Normal: without it the posterior's scales (a gain known to 0.3 
 factor of 3) and its correlations make each NUTS step take hundreds of leapfrog steps. Whitening at
 the MAP is not enough where a quantity is poorly determined: along the stiffness ridge the
 posterior in z is shifted from the MAP and about 2.8 times wider (in SD) than the Laplace step
-says, in a direction that is not an axis of z, so a dense mass matrix is adapted by default
+says (on one coverage dataset, docs/fitting.md), in a direction that is not an axis of z, so a dense mass matrix is adapted by default
 (docs/fitting.md#the-full-posterior). The chains
 start dispersed around the MAP (z ~ N(0, 1.5² I)), are vmapped and run in blocks with a
 progress bar. Convergence: rank-normalised split R-hat (Vehtari et al. 2021) ≤ 1.01 for every
@@ -58,6 +58,7 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
         raise InputError(f"target_accept={target_accept!r} must be a number strictly between 0 and 1")
     if not isinstance(dense_mass, bool):
         raise InputError(f"dense_mass={dense_mass!r} must be True or False")
+    target_accept = float(target_accept)
     model = result.structure.model
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
