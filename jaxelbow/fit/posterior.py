@@ -87,7 +87,7 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
         k_init, k_warm, k_draw = jax.random.split(key, 3)
         init = 1.5 * jax.random.normal(k_init, (chains, len(free)), dtype=jnp.float64)
         adapt = blackjax.window_adaptation(blackjax.nuts, logdensity, is_mass_matrix_diagonal=not dense_mass,
-                                           target_acceptance_rate=float(target_accept))
+                                           target_acceptance_rate=target_accept)
         bar = progress_bar(total=1 + 10, desc="posterior", unit="block", enabled=progress, leave=False, mininterval=0.5)
 
         @jax.jit
@@ -144,7 +144,7 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
                                  f"target acceptance {target_accept:g}), Laplace-preconditioned",
         "target": "the posterior of the Laplace section with the noise SDs integrated out (Jeffreys prior)",
         "chains": chains, "warmup": warmup, "draws": draws, "seed": seed, "level": level,
-        "target_accept": float(target_accept), "mass_matrix": "dense" if dense_mass else "diagonal",
+        "target_accept": target_accept, "mass_matrix": "dense" if dense_mass else "diagonal",
         "intervals": {k: [float(x) for x in np.percentile(v, q)] for k, v in values.items()},
         "median": {k: float(np.median(v)) for k, v in values.items()},
         "rhat": {k: _num(rhat[i]) for i, k in enumerate(free)},
