@@ -14,10 +14,21 @@ import time
 from pathlib import Path
 from typing import Iterable, Iterator
 
-__all__ = ["atomic_write", "atomic_path", "progress"]
+__all__ = ["atomic_write", "atomic_path", "progress", "umask"]
 
-_UMASK = os.umask(0)
-os.umask(_UMASK)
+def umask() -> int:
+    """The process's file-creation mask, read without changing it where the OS tells it
+    (``/proc/self/status``); elsewhere set and restored at once."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 @contextlib.contextmanager
@@ -33,7 +44,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
         raise InputError(f"output path {path} is a directory; give a file name")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix + ".tmp", dir=path.parent)
-    os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; outputs get the user's usual permissions
+    os.fchmod(fd, 0o666 & ~umask())  # mkstemp makes 0600; outputs get the user's usual permissions
     os.close(fd)
     tmp_path = Path(tmp)
     try:

@@ -1,11 +1,15 @@
-"""The active-joint control law shared by every model: a PID torque on a delayed error, and the
-delay line that holds the error's history (docs/model.md §4, §7).
+"""The active-joint control law shared by every model: a PID torque on a delayed error, activation
+dynamics and saturation, and the delay line that holds the error's history (docs/model.md §4, §7).
 
-    τ_a(t) = τ_0 + K_p e_δ(t) + K_i ∫₀ᵗ e_δ(s) ds + K_d ė_δ(t),   e_δ(t) = e(t − δ),  e_δ = e_hist for t < δ
+    u(t)   = τ_0 + K_p e_δ(t) + K_i ∫₀ᵗ e_δ(s) ds + K_d ė_δ(t),   e_δ(t) = e(t − δ),  e_δ = e_hist for t < δ
+    a'(t)  = (u − a) / T          (activation dynamics, where T > 0; a is then the torque)
+    τ_a(t) = clip(a or u, −τ_max, τ_max)
 
-Both pieces are pure functions over arrays: the elbow calls them with one entry per parameter set
+All pieces are pure functions over arrays: the elbow calls them with one entry per parameter set
 (shape ``(B,)``), the whole body with one entry per joint degree of freedom. Nothing here knows
-which model it serves.
+which model it serves, nor how it integrates: :func:`controller` returns the torque and the time
+derivatives of the controller's states (∫e and a), and each plant's integrator integrates them
+with its own state (Heun for the elbow, MuJoCo's semi-implicit Euler for the body).
 
 The delay line is a small pytree with ``delay_init`` / ``delay_push`` / ``delay_read``, the way an
 optax transformation pairs ``init`` / ``update``: state in, state out, no hidden mutation. The
@@ -38,7 +42,7 @@ from typing import Any, NamedTuple, Sequence
 import jax
 import jax.numpy as jnp
 
-__all__ = ["pid_torque", "Lag", "DelayLine", "Taps", "delay_lag", "delay_init", "delay_push", "delay_read", "delay_length"]
+__all__ = ["pid_torque", "controller", "activation_rate", "Lag", "DelayLine", "Taps", "delay_lag", "delay_init", "delay_push", "delay_read", "delay_length"]
 
 
 def pid_torque(error, error_integral, error_rate, kp, ki, kd, bias=0.0):
@@ -47,6 +51,37 @@ def pid_torque(error, error_integral, error_rate, kp, ki, kd, bias=0.0):
     ``bias`` is the feed-forward holding torque τ_0 that keeps the posture before the load.
     """
     return bias + kp * error + ki * error_integral + kd * error_rate
+
+
+def activation_rate(time_constant):
+    """(on, 1/T) of the activation dynamics: on where the time constant T > 0, 1/T there and 0 elsewhere.
+
+    Constant over a run: the time stepping computes it once, outside the loop (computed inside, it
+    changed how XLA fused the torque arithmetic and so its last float32 bit between device layouts).
+    """
+    on = time_constant > 0
+    return on, jnp.where(on, 1.0 / jnp.where(on, time_constant, 1.0), 0.0)
+
+
+def controller(error, error_rate, error_integral, kp, ki, kd, bias=0.0, *, activation=None, filter_rate=None,
+               tau_max=None):
+    """The active torque and the controller states' derivatives at one point (module docstring).
+
+    ``error``, ``error_rate``: the delayed error e_δ and its rate; ``error_integral``: ∫e_δ (a state).
+    With ``filter_rate`` = :func:`activation_rate` (T) and ``activation`` = a (a state) the command
+    u drives a' = (u − a)/T and a is the torque where T > 0; without them u acts directly.
+    ``tau_max``: saturation (None: none). Returns ``(torque, d_integral, d_activation)``:
+    d_integral = e_δ; d_activation is None without activation dynamics.
+    """
+    command = pid_torque(error, error_integral, error_rate, kp, ki, kd, bias)
+    if filter_rate is None:
+        tau, d_activation = command, None
+    else:
+        on, inv_tau = filter_rate
+        tau, d_activation = jnp.where(on, activation, command), (command - activation) * inv_tau
+    if tau_max is not None:
+        tau = jnp.clip(tau, -tau_max, tau_max)
+    return tau, error, d_activation
 
 
 def delay_length(max_latency: float, dt: float) -> int:

@@ -21,6 +21,7 @@ One module decides it, for :func:`jaxelbow.simulate` and for the sweep runner al
 
 from __future__ import annotations
 
+import functools
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -153,7 +154,10 @@ def map_chunks(kernel: Callable, args, *, chunk_size: int, cap: int | None = Non
     return jax.tree.map(lambda o: o.reshape((total,) + o.shape[2:])[:B], out)
 
 
-_POOL: dict[int, ThreadPoolExecutor] = {}
+@functools.cache
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """One thread pool per worker count, made on first use and kept for the process."""
+    return ThreadPoolExecutor(workers, thread_name_prefix="jaxelbow")
 
 
 def spread_over_threads(run: Callable, args, workers: int):
@@ -169,9 +173,7 @@ def spread_over_threads(run: Callable, args, workers: int):
     if pad:
         args = jax.tree.map(lambda x: jnp.concatenate([x, jnp.broadcast_to(x[:1], (pad,) + x.shape[1:])]), args)
     slices = [jax.tree.map(lambda x, i=i: x[i * size:(i + 1) * size], args) for i in range(workers)]
-    pool = _POOL.get(workers)
-    if pool is None:
-        pool = _POOL[workers] = ThreadPoolExecutor(workers, thread_name_prefix="jaxelbow")
+    pool = _pool(workers)
     # jax.enable_x64(...) is a per-thread setting: the workers run under the caller's
     x64 = bool(jax.config.jax_enable_x64)
 

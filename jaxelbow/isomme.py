@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._io import umask
 from .errors import InputError
 
 __all__ = [
@@ -404,9 +405,7 @@ def check_replaceable(path, option: str = "--isomme") -> None:
 def _atomic_dir(path: Path):
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a test folder gets the user's usual permissions
+    os.chmod(tmp, 0o777 & ~umask())  # mkdtemp makes 0700; a test folder gets the user's usual permissions
     try:
         yield tmp
         if path.exists():

@@ -1,56 +1,109 @@
-"""The model interface: what fit, sweep and population need of a model, and nothing more.
+"""The model interface: what fit, sweep, population and report may ask of a model, as a type.
 
-A model is an object with these attributes (the elbow's is :data:`jaxelbow.elbow.model.ELBOW`; the
-whole-body occupant implements the same)::
-
-    name: str                          # "elbow", "body": the key of --model and of sweep files
-    Params: type                       # its parameter pytree (a NamedTuple; a batch = leading axes)
-    param_names: tuple[str, ...]       # Params._fields
-    param_units: Mapping[str, str]     # SI unit of each field, e.g. "N*m/rad"
-    fit_params: tuple[str, ...]        # the fields a fit or a sweep may vary
-    bounds: Mapping[str, (lo, hi)]     # physiological range of each fit parameter (SI)
-    conditions: tuple[str, ...]        # the test conditions, in their published order
-    channels: tuple[str, ...]          # what simulate_channels returns (docs/channels.md)
-    Subject: type; default_subject     # the anthropometry pytree and the reference occupant
-    Protocol: type; default_protocol   # loads, timing and numerics (hashable: static under jit)
-    structures: Mapping[str, builder]  # named fit structures: builder(model, conditions, free) -> Structure
-    default_free: tuple[str, ...]      # (optional) the fit parameters the free structure frees by default
-
-    preset(condition) -> Params                       # the published parameters of a condition
-    validate(params, protocol) -> None                # InputError naming the first bad value
-    simulate_channels(params, subject, protocol, *, execution) -> {channel: (*batch, n_outputs)}
-    output_times(protocol) -> (n_outputs,) [s]
+:class:`Model` is a :class:`typing.Protocol` (in the spirit of optax's ``GradientTransformation``):
+a model is any object with these members, not a subclass of anything. The elbow
+(:data:`jaxelbow.elbow.model.ELBOW`) and the whole-body occupant (:data:`jaxelbow.body.model.BODY`)
+implement it, a test holds both (and a minimal third model, ``tests/test_model_interface.py``) to it,
+and nothing in ``fit/`` or ``sweep/`` asks a model anything else or guesses from a quantity's name
+(docs/models.md: "Add your own model").
 
 ``simulate_channels`` is jit-, vmap- and grad-compatible and returns SI; fit and sweep score its
-channels against a :class:`jaxelbow.reference.Reference`. A model is a plain object, not a
-subclass: :func:`check_model` tells what is missing.
-
-Sweeps (jaxelbow.sweep) need these too (:data:`SWEEP_REQUIRED`)::
-
-    subject_label: str                 # the default subject's label in sweep files ("average")
-    summaries: tuple                   # (column stem, channel, extreme, scale, unit): :func:`summary_columns`
-    validate_subject(subject) -> None  # InputError naming the first implausible value
-    protocol_from_table(src, table, base_dir) -> Protocol   # a sweep file's [protocol] table
-    subjects_table(path) -> {id: Subject}                   # (optional) a subjects file's subjects
-    sweep_reference_kinds: tuple       # (optional, default ("corridors", "dataset")) the [reference] kinds its sweeps score against
-    compiles_itself: bool              # (optional, default False) simulate_channels is jitted inside: sweeps
-                                       # call it without their own jit
+channels against a :class:`jaxelbow.reference.Reference`. :func:`missing_members` names what an
+object lacks; :func:`get_model` looks a registered model up by name.
 """
 
 from __future__ import annotations
 
+import importlib
 import re
+from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 
 from .errors import InputError
 
-__all__ = ["REQUIRED", "SWEEP_REQUIRED", "EXTREMES", "check_model", "column_name", "get_model", "summary_columns",
-           "summary_names", "MODELS"]
+__all__ = ["Model", "ModelProtocol", "MEMBERS", "EXTREMES", "missing_members", "column_name", "get_model",
+           "summary_columns", "summary_names", "MODELS"]
 
-REQUIRED = ("name", "Params", "param_names", "param_units", "fit_params", "bounds", "conditions", "channels",
-            "Subject", "default_subject", "Protocol", "default_protocol", "structures", "preset", "validate",
-            "simulate_channels", "output_times")
 
-SWEEP_REQUIRED = ("subject_label", "summaries", "validate_subject", "protocol_from_table")
+@runtime_checkable
+class ModelProtocol(Protocol):
+    """What a model's ``Protocol`` (its loads, timing and numerics) must offer the fit and sweep layers.
+
+    Hashable (a static ``jit`` argument); SI throughout."""
+
+    dt: float  # the integration step [s]
+    output_dt: float  # spacing of the output samples [s]
+    n_outputs: int  # output samples per channel
+    max_latency: float  # the longest latency the delay line holds [s]
+
+
+@runtime_checkable
+class Model(Protocol):
+    """A jaxelbow model (module docstring). Every member is required."""
+
+    # --- identity and parameters
+    name: str  #: "elbow", "body": the key of --model and of sweep files
+    Params: type  #: its parameter pytree (a NamedTuple; a batch = leading axes on the leaves)
+    param_names: tuple  #: Params._fields
+    param_units: Mapping[str, str]  #: SI unit of each field, e.g. "N*m/rad"
+    fit_params: tuple  #: the fields a fit or a sweep may vary
+    default_free: tuple  #: the fit parameters the free structure frees by default
+    bounds: Mapping[str, tuple]  #: physiological (lo, hi) of (at least) each fit parameter (SI)
+    #: the fields that are reflex latencies read from the delay line [s]: their upper bound must stay
+    #: within the protocol's ``max_latency``
+    latency_params: tuple
+    #: the fields that are time constants of an explicit first-order filter [s] (0 = off): a bound below
+    #: the protocol's step would make the filter unstable
+    time_constant_params: tuple
+    # --- conditions, channels, subjects, protocol
+    conditions: tuple  #: the test conditions, in their published order
+    channels: tuple  #: what ``simulate_channels`` returns (docs/channels.md)
+    Subject: type  #: the anthropometry pytree
+    default_subject: Any  #: the reference occupant
+    Protocol: type  #: loads, timing and numerics (a :class:`ModelProtocol`)
+    default_protocol: Any
+    #: named fit structures: builder(model, conditions, free) -> jaxelbow.fit.Structure ("free" always exists)
+    structures: Mapping[str, Callable]
+
+    def preset(self, condition: str) -> Any:
+        """The published (or stated starting) parameters of a condition."""
+
+    def validate(self, params, protocol) -> None:
+        """InputError naming the first bad value of ``params`` under ``protocol``."""
+
+    def simulate_channels(self, params, subject, protocol, *, execution) -> dict:
+        """{channel: batch + (n_outputs,)} in SI; jit-, vmap- and grad-compatible."""
+
+    def output_times(self, protocol) -> Any:
+        """(n_outputs,) output times [s]."""
+
+    # --- sweeps and populations
+    subject_label: str  #: the default subject's label in sweep files and tables
+    #: per-set summary columns of a sweep table: (column stem, channel, extreme, scale, unit), see
+    #: :func:`summary_columns`
+    summaries: tuple
+    sweep_reference_kinds: tuple  #: the [reference] kinds its sweeps score against
+    #: True where ``simulate_channels`` compiles itself (sweeps then call it without their own jit)
+    compiles_itself: bool
+
+    def validate_subject(self, subject) -> None:
+        """InputError naming the first implausible value of a subject."""
+
+    def subjects_table(self, path=None) -> dict:
+        """{id: Subject} of a subjects file; InputError where the model has none."""
+
+    def protocol_from_table(self, src: str, table, base_dir=None) -> Any:
+        """A sweep file's ``[protocol]`` table as the model's Protocol."""
+
+
+#: every member :class:`Model` requires, in its order
+MEMBERS = tuple(dict.fromkeys((*Model.__annotations__, *(n for n, v in vars(Model).items()
+                                                         if callable(v) and not n.startswith("_")))))
+
+
+def missing_members(model) -> list[str]:
+    """The :class:`Model` members ``model`` lacks (empty: it is a model)."""
+    return [name for name in MEMBERS if not hasattr(model, name)]
+
 
 #: how a summary picks a channel's peak: its minimum, its maximum, or its largest magnitude (signed)
 EXTREMES = ("min", "max", "absmax")
@@ -59,18 +112,10 @@ EXTREMES = ("min", "max", "absmax")
 MODELS = {"elbow": "jaxelbow.elbow.model:ELBOW", "body": "jaxelbow.body.model:BODY"}
 
 
-def check_model(model) -> None:
-    missing = [a for a in REQUIRED if not hasattr(model, a)]
-    if missing:
-        raise InputError(f"{type(model).__name__} is not a jaxelbow model: it lacks {', '.join(missing)}")
-
-
-def get_model(name: str):
+def get_model(name: str) -> Model:
     """The model registered as ``name``."""
     if name not in MODELS:
         raise InputError(f"unknown model {name!r}; valid: {', '.join(MODELS)}")
-    import importlib
-
     module, attr = MODELS[name].split(":")
     return getattr(importlib.import_module(module), attr)
 
@@ -106,7 +151,7 @@ def summary_columns(summaries, channels: dict):
     ``finite``: whether every sample of every summarised channel is finite. A non-finite set's
     values are computed on zeros (the caller masks them).
     """
-    import jax.numpy as jnp
+    import jax.numpy as jnp  # deferred: importing the interface must not import JAX (fast --help)
 
     scaled = {i: channels[ch] * scale for i, (_, ch, _, scale, _) in enumerate(summaries)}
     finite = None

@@ -11,12 +11,12 @@ from jaxelbow.body.data import read_body_traces, write_body_traces
 from jaxelbow.body.model import BODY, BODY_BOUNDS, BODY_CHANNELS
 from jaxelbow.body.rollout import BodyProtocol
 from jaxelbow.errors import InputError
-from jaxelbow.model import check_model, get_model
+from jaxelbow.model import Model, get_model, missing_members
 from jaxelbow.reference import reference_from_traces
 
 
 def test_body_is_a_model():
-    check_model(BODY)
+    assert isinstance(BODY, Model) and missing_members(BODY) == []
     assert get_model("body") is BODY
     assert set(BODY.fit_params) == set(BODY_BOUNDS) and set(BODY.default_free) <= set(BODY.fit_params)
     for c in BODY.conditions:

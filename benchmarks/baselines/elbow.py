@@ -345,7 +345,7 @@ def _mjx_run(m, pl, protocol, summary):
     import jax.numpy as jnp
     from mujoco import mjx
 
-    from jaxelbow.control import delay_init, delay_lag, delay_push, delay_read, pid_torque
+    from jaxelbow.control import activation_rate, controller, delay_init, delay_lag, delay_push, delay_read
     from jaxelbow.elbow.dynamics import passive_torque
 
     blend = protocol.damping_blend
@@ -354,8 +354,7 @@ def _mjx_run(m, pl, protocol, summary):
 
     def one(pp):
         d0 = mjx.make_data(m)
-        has_act = pp.activation_tau > 0
-        inv_tau = jnp.where(has_act, 1.0 / jnp.where(has_act, pp.activation_tau, 1.0), 0.0)
+        filt = activation_rate(pp.activation_tau)
 
         lag = delay_lag(pp.latency, dt, L, channels=1)
 
@@ -365,13 +364,12 @@ def _mjx_run(m, pl, protocol, summary):
             theta, omega = d.qpos[:1], d.qvel[:1]
             line, taps = delay_push(line, lag, n, (theta, omega))
             h_theta, h_omega = delay_read(taps, lag, "now")
-            e_d = -h_theta[0]
-            cmd = pid_torque(e_d, integral, -h_omega[0], pp.kp, pp.ki, pp.kd, hold)
-            tau_a = jnp.clip(jnp.where(has_act, act, cmd), -pp.tau_max, pp.tau_max)
+            tau_a, d_integral, d_act = controller(-h_theta[0], -h_omega[0], integral, pp.kp, pp.ki, pp.kd, hold,
+                                                  activation=act, filter_rate=filt, tau_max=pp.tau_max)
             tau = tau_a + passive_torque(theta[0], omega[0], pp, blend)
             d = d.replace(qfrc_applied=d.qfrc_applied.at[0].set(tau))
             d = mjx.step(m, d)
-            return (d, integral + dt * e_d, act + dt * (cmd - act) * inv_tau, line), grip * jnp.sin(theta[0])
+            return (d, integral + dt * d_integral, act + dt * d_act, line), grip * jnp.sin(theta[0])
 
         def group(carry, j):
             carry, y = step(carry, j * S)

@@ -69,7 +69,7 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
     import jax.numpy as jnp
     import mujoco
 
-    from ..control import delay_init, delay_lag, delay_length, delay_push, delay_read, pid_torque
+    from ..control import controller, delay_init, delay_lag, delay_length, delay_push, delay_read
     from .controller import body_preset
     from .rollout import _per_dof, external_loads
     from .controller import dof_group_index
@@ -109,8 +109,8 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
             e = -(q - q_ref)
             line, taps = delay_push(line, lag, k, (e, -qd))
             e_d, edot_d = delay_read(taps, lag, "now")
-            tau = tau + pid_torque(e_d, integ, edot_d, kp, ki, kd, 0.0)
-            integ = integ + dt * e_d
+            tau_a, d_integ, _ = controller(e_d, edot_d, integ, kp, ki, kd)
+            tau, integ = tau + tau_a, integ + dt * d_integ
         xfrc, _ = external_loads(loads, kin.site_xpos, kin.cvel, kin.subtree_com, kin.xipos, t, 1.0)
         qfrc = jnp.zeros_like(qvel).at[6:].set(tau)
         # as C's mj_step, the step returns the kinematics of the state it started from

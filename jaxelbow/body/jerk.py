@@ -13,10 +13,10 @@ The joint is the elbow model's (docs/model.md §3–§4) in every part but the i
 * the segments: the whole body's forearm + hand is the elbow model's (jaxelbow.body.anthropometry);
 * the passive element: :func:`jaxelbow.elbow.dynamics.passive_torque` on θ = q − q₀ (the elbow's
   angle from the horizontal forearm) with the elbow parameters (``k``, ``c_ext``, ``c_flex``);
-* the control law: :func:`jaxelbow.control.pid_torque` on the delayed error e = −θ(t − δ) through the
-  shared delay line, the holding torque τ₀ = the gravity torque of forearm, hand and static load at
-  the test posture (MuJoCo's inverse dynamics at rest), activation dynamics and saturation as
-  :func:`jaxelbow.elbow.dynamics.rhs` has them;
+* the control law: :func:`jaxelbow.control.controller` (the elbow's: PID, activation dynamics,
+  saturation) on the delayed error e = −θ(t − δ) through the shared delay line, with the holding
+  torque τ₀ = the gravity torque of forearm, hand and static load at the test posture (MuJoCo's
+  inverse dynamics at rest);
 * the step: ``mjx.step`` (MuJoCo's semi-implicit Euler, every torque explicit) instead of the elbow
   model's Heun step; ``tests/test_body_jerk.py`` holds the two within 1 mm and 5 ms.
 
@@ -26,6 +26,7 @@ set or a leading batch axis), so the elbow's presets and conditions apply unchan
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -69,21 +70,16 @@ class JerkPlant:
         return device_model_cached(self, self.model, "mjx")
 
 
-_PLANTS: dict = {}
-
-
 def jerk_plant(subject, spec) -> JerkPlant:
     """Build (or fetch) the locked model for ``subject`` and the scenario's ``[elbow_jerk]`` spec."""
     from .anthropometry import DEFAULT_BODY_SUBJECT, validate_body_subject
 
     subject = DEFAULT_BODY_SUBJECT if subject is None else subject
     validate_body_subject(subject)
-    key = (tuple(float(x) for x in subject), spec)
-    if key not in _PLANTS:
-        _PLANTS[key] = _build(subject, spec)
-    return _PLANTS[key]
+    return _build(type(subject)(*(float(x) for x in subject)), spec)
 
 
+@functools.cache  # one plant per subject (its values) and test set-up
 def _build(subject, spec) -> JerkPlant:
     import mujoco
 
@@ -130,7 +126,7 @@ def _run_one(p, plant: JerkPlant, scenario, output_dt: float, max_latency: float
     from .._mjx import mjx
 
     mjx = mjx()
-    from ..control import delay_init, delay_lag, delay_length, delay_push, delay_read, pid_torque
+    from ..control import controller, delay_init, delay_lag, delay_length, delay_push, delay_read
     from ..elbow.dynamics import activation_rate, passive_torque
 
     spec = scenario.elbow_jerk
@@ -141,7 +137,7 @@ def _run_one(p, plant: JerkPlant, scenario, output_dt: float, max_latency: float
     n_out = int(round(scenario.duration_s / output_dt)) + 1
     length = delay_length(max_latency, dt)
     lag = delay_lag(p.latency, dt, length, channels=1)  # one channel: the elbow angle
-    has_act, inv_tau = activation_rate(p)
+    filt = activation_rate(p)
     tau0 = jnp.asarray(plant.hold_torque, dtype)
     nbody = plant.model.nbody
     point = jnp.asarray(plant.load_point, dtype)
@@ -165,14 +161,14 @@ def _run_one(p, plant: JerkPlant, scenario, output_dt: float, max_latency: float
         theta, omega = d.qpos - plant.q0, d.qvel  # (1,)
         line, taps = delay_push(line, lag, n, (theta, omega))
         th_d, om_d = delay_read(taps, lag, "now")
-        command = pid_torque(-th_d, integ, -om_d, p.kp, p.ki, p.kd, tau0)
-        tau_a = jnp.clip(jnp.where(has_act, act, command), -p.tau_max, p.tau_max)
+        tau_a, d_integ, d_act = controller(-th_d, -om_d, integ, p.kp, p.ki, p.kd, tau0, activation=act,
+                                           filter_rate=filt, tau_max=p.tau_max)
         tau_p = passive_torque(theta, omega, p, blend)
         on = (n * dt >= spec.jerk_time_s - 0.5 * dt).astype(dtype)
         d = d.replace(qfrc_applied=(tau_a + tau_p).astype(dtype), xfrc_applied=load_force(d, on))
         d = mjx.step(m, d)  # its kinematics are those of the state at step n (it integrates after them)
         out = (theta[0], d.site_xpos[plant.grip_site, 2] - y0, tau_a[0], tau_p[0])
-        return (d, integ + dt * (-th_d), act + dt * (command - act) * inv_tau, line), out
+        return (d, integ + dt * d_integ, act + dt * d_act, line), out  # explicit Euler for the controller's states
 
     def group(c, j):
         c, outs = jax.lax.scan(step, c, j * S + jnp.arange(S))
@@ -184,7 +180,12 @@ def _run_one(p, plant: JerkPlant, scenario, output_dt: float, max_latency: float
     return outs
 
 
-_RUNS: dict = {}
+@functools.cache  # one program per plant (built once each), scenario and numerics
+def _compiled(plant: JerkPlant, sc, output_dt: float, max_latency: float, damping_blend: float, batched: bool):
+    def one(q, m):
+        return _run_one(q, plant, sc, output_dt, max_latency, damping_blend, m)
+
+    return jax.jit(jax.vmap(one, in_axes=(0, None)) if batched else one)
 
 
 def simulate_jerk(params=None, subject=None, scenario="elbow-jerk", *, condition: str = "open_eye_tensed",
@@ -225,13 +226,8 @@ def simulate_jerk(params=None, subject=None, scenario="elbow-jerk", *, condition
     if len(shape) > 1:
         raise InputError(f"params take at most one batch axis, got shape {shape}")
     p = ElbowParams(*(jnp.broadcast_to(x, shape) for x in leaves))
-    key = (id(plant), sc, output_dt, max_latency, damping_blend, bool(shape))
-    if key not in _RUNS:
-        def one(q, m):
-            return _run_one(q, plant, sc, output_dt, max_latency, damping_blend, m)
-
-        _RUNS[key] = jax.jit(jax.vmap(one, in_axes=(0, None)) if shape else one)
-    theta, y, tau_a, tau_p = _RUNS[key](p, plant.mjx_model)
+    run = _compiled(plant, sc, output_dt, float(max_latency), float(damping_blend), bool(shape))
+    theta, y, tau_a, tau_p = run(p, plant.mjx_model)
     n_out = int(round(sc.duration_s / output_dt)) + 1
     return JerkOutputs(np.arange(n_out) * output_dt, theta, y, tau_a, tau_p)
 

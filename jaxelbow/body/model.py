@@ -1,4 +1,4 @@
-"""The whole-body occupant as a :mod:`jaxelbow.model`: what fit, sweep and population see of it.
+"""The whole-body occupant as a :class:`jaxelbow.model.Model`: what fit, sweep and population see of it.
 
 Channels (SI, SAE J211 vehicle frame, relative to the vehicle and to the record's start; docs/channels.md):
 
@@ -17,6 +17,7 @@ starts at t = 0); a pre-tensioned belt's record starts earlier and is refused th
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Mapping
@@ -72,6 +73,8 @@ class BodyModel:
     #: T1 motion in braking are most sensitive to)
     default_free: tuple = ("kp_neck", "latency_neck", "kp_spine", "latency_spine")
     bounds: Mapping[str, tuple] = field(default_factory=lambda: dict(BODY_BOUNDS))
+    latency_params: tuple = tuple(f"latency_{g}" for g in GROUPS)
+    time_constant_params: tuple = ()
     conditions: tuple = BODY_CONDITIONS
     channels: tuple = BODY_CHANNELS
     Subject: type = BodySubject
@@ -147,7 +150,12 @@ class BodyModel:
 
         validate_body_subject(subject)
 
-    def protocol_from_table(self, src: str, t, base_dir=None) -> BodyProtocol:
+    def subjects_table(self, path=None) -> dict:
+        """The body has no subjects file: sweeps give its subjects inline (InputError)."""
+        raise InputError(f"model {self.name!r} has no subjects file; give subjects as {self.subject_label!r} or "
+                         f"inline tables of {', '.join(BodySubject._fields)}")
+
+    def protocol_from_table(self, src: str, table, base_dir=None) -> BodyProtocol:
         """The ``[protocol]`` table of a body sweep file: ``scenario`` (a shipped name or a TOML path) or
         ``pulse`` (a vehicle-motion CSV, docs/formats.md), ``occupant``, ``output_dt``, ``max_latency``,
         ``settle_frequency`` (:class:`BodyProtocol`), and the scenario's ``duration_s``, ``settle_s``,
@@ -159,15 +167,15 @@ class BodyModel:
         from .scenario import load_scenario, read_pulse_csv, scenario_from_pulse
 
         where = f"{src}: [protocol]"
-        t = {} if t is None else t
-        if not isinstance(t, dict):
+        table = {} if table is None else table
+        if not isinstance(table, dict):
             raise InputError(f"{where} must be a table")
         keys = {"scenario", "pulse", "occupant", "belt", "output_dt", "max_latency", "settle_frequency", "duration_s",
                 "settle_s", "dt_s"}
-        bad = sorted(set(t) - keys)
+        bad = sorted(set(table) - keys)
         if bad:
             raise InputError(f"{where}: unknown key {bad[0]!r}; valid: {', '.join(sorted(keys))}")
-        if "scenario" in t and "pulse" in t:
+        if "scenario" in table and "pulse" in table:
             raise InputError(f"{where}: give 'scenario' or 'pulse', not both")
         base = Path(base_dir or ".")
 
@@ -177,28 +185,28 @@ class BodyModel:
             p = Path(v)
             return p if p.is_absolute() else base / p
 
-        if "pulse" in t:
-            sc = scenario_from_pulse(read_pulse_csv(path(t["pulse"], "pulse")), name=Path(t["pulse"]).stem,
-                                     source=str(path(t["pulse"], "pulse")))
+        if "pulse" in table:
+            sc = scenario_from_pulse(read_pulse_csv(path(table["pulse"], "pulse")), name=Path(table["pulse"]).stem,
+                                     source=str(path(table["pulse"], "pulse")))
         else:
-            name = t.get("scenario", "braking")
+            name = table.get("scenario", "braking")
             if not isinstance(name, str):
                 raise InputError(f"{where}: scenario={name!r} must be a name or a file path")
             sc = load_scenario(name if ("/" not in name and not name.endswith(".toml")) else path(name, "scenario"))
         if sc.elbow_jerk is not None:
             raise InputError(f"{where}: scenario {sc.name!r} is the elbow jerk test; body sweeps take vehicle scenarios")
-        over = {k: number_value(f"{where} {k}", t[k]) for k in ("duration_s", "settle_s", "dt_s") if k in t}
+        over = {k: number_value(f"{where} {k}", table[k]) for k in ("duration_s", "settle_s", "dt_s") if k in table}
         for k, v in over.items():
             if v <= 0:
                 raise InputError(f"{where}: {k}={v!r} must be > 0")
         if over:
             sc = dataclasses.replace(sc, **over)
-        kw = {k: number_value(f"{where} {k}", t[k]) for k in ("output_dt", "max_latency", "settle_frequency") if k in t}
+        kw = {k: number_value(f"{where} {k}", table[k]) for k in ("output_dt", "max_latency", "settle_frequency") if k in table}
         for k in ("occupant", "belt"):
-            if k in t:
-                if not isinstance(t[k], str):
-                    raise InputError(f"{where}: {k}={t[k]!r} must be a name")
-                kw[k] = t[k]
+            if k in table:
+                if not isinstance(table[k], str):
+                    raise InputError(f"{where}: {k}={table[k]!r} must be a name")
+                kw[k] = table[k]
         try:
             protocol = BodyProtocol(scenario=sc, **kw)
         except InputError as exc:
@@ -213,28 +221,24 @@ class BodyModel:
         return jnp.asarray(protocol.times())
 
 
-_CHUNKED: dict = {}
-
-
+@functools.cache
 def _chunked(plant, protocol, chunk: int, per_subject: bool):
     """The rollout over a batch larger than ``chunk``: chunks one after another, jitted once per
-    occupant, protocol and chunk size (an eager call would otherwise trace the whole loop again)."""
+    plant (one per occupant kind), protocol and chunk size (an eager call would otherwise trace the
+    whole loop again)."""
     import jax
 
     from ..execution import map_chunks
     from .rollout import _compiled
 
-    key = (plant.occupant, plant.qpos0.tobytes(), protocol, chunk, per_subject)
-    if key not in _CHUNKED:
-        run = _compiled(plant, protocol, True, per_subject=per_subject)
+    run = _compiled(plant, protocol, True, per_subject=per_subject)
 
-        def chunked(flat, subj, passive, m):
-            if per_subject:
-                return map_chunks(lambda a: run(a[0], a[1], passive, m), (flat, subj), chunk_size=chunk)
-            return map_chunks(lambda a: run(a, subj, passive, m), flat, chunk_size=chunk)
+    def chunked(flat, subj, passive, m):
+        if per_subject:
+            return map_chunks(lambda a: run(a[0], a[1], passive, m), (flat, subj), chunk_size=chunk)
+        return map_chunks(lambda a: run(a, subj, passive, m), flat, chunk_size=chunk)
 
-        _CHUNKED[key] = jax.jit(chunked)
-    return _CHUNKED[key]
+    return jax.jit(chunked)
 
 
 BODY = BodyModel()

@@ -5,7 +5,7 @@ Per step (Δt = the scenario's ``dt_s``, MuJoCo's ``implicitfast`` integrator)::
     sense   q, q̇ (30 joint DOF), head and thorax orientation change in space
     error   e = −(Δq + w·Δφ_segment·axis)  (jaxelbow.body.controller: the composite MIMO error)
     delay   the shared delay line (jaxelbow.control), one channel per DOF, its group's latency
-    torque  τ = τ_0 + PID(e_δ) (jaxelbow.control.pid_torque) + passive(q, q̇) (jaxelbow.body.passive)
+    torque  τ = τ_0 + PID(e_δ) (jaxelbow.control.controller) + passive(q, q̇) (jaxelbow.body.passive)
     load    seat, floor, wheel and belt penalty forces (jaxelbow.body.restraints) and the vehicle's
             inertial field −m·a_vehicle on every segment (jaxelbow.body.scenario), as xfrc_applied
     step    jaxelbow.body.physics.step: the tree's implicitfast step in dense JAX (default) or mjx.step
@@ -25,6 +25,7 @@ may even be differentiated).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
@@ -33,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..control import delay_init, delay_lag, delay_length, delay_push, delay_read, pid_torque
+from ..control import controller, delay_init, delay_lag, delay_length, delay_push, delay_read
 from ..errors import InputError
 from .controller import GROUPS, BodyParams, dof_group_index
 
@@ -222,16 +223,12 @@ def plant_for(subject=None, occupant: str = "driver", posture: str | None = None
 
     subject = DEFAULT_BODY_SUBJECT if subject is None else subject
     validate_body_subject(subject)
-    key = (tuple(float(x) for x in subject), occupant, posture or occupant)
-    if key not in _PLANTS:
-        _PLANTS[key] = _build_plant(subject, occupant, posture or occupant)
-    return _PLANTS[key]
+    return _build_plant(type(subject)(*(float(x) for x in subject)), occupant, posture or occupant)
 
 
-_PLANTS: dict = {}
-
-
+@functools.cache
 def _build_plant(subject, occupant, posture) -> BodyPlant:
+    """One plant per subject (its values), occupant kind and posture: built once."""
     import mujoco
 
     from .builder import build_model, posture_qpos
@@ -365,7 +362,7 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
         line, taps = delay_push(c.line, lag, jnp.maximum(k, 0),
                                 (jnp.where(settling, 0.0, e), jnp.where(settling, 0.0, edot)))
         e_d, edot_d = delay_read(taps, lag, "now")
-        tau_pid = pid_torque(e_d, c.integ, edot_d, kp, ki, kd, c.tau0)
+        tau_pid, d_integ, _ = controller(e_d, edot_d, c.integ, kp, ki, kd, c.tau0)
         # settling holds the joint angles only (the in-space terms couple the DOFs; not needed to sit)
         e_joint = -(q - c.q_ref)
         tau_set = c.tau0 + kp_s * e_joint + ki_s * c.integ  # its damping kd_s acts implicitly (dof_damping)
@@ -382,7 +379,7 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
         if stick:
             out = out + (jnp.concatenate([kin.xpos[1:], kin.site_xpos[plant.stick_site_ids]]),)
         out = out + (belt,)
-        integ = c.integ + dt * jnp.where(settling, e_joint, e_d)
+        integ = c.integ + dt * jnp.where(settling, e_joint, d_integ)  # explicit Euler for the controller's state
         return c._replace(qpos=qpos, qvel=qvel, kin=kin, integ=integ, line=line, p0=p0), out
 
     @jax.checkpoint  # reverse-mode AD stores one carry per output sample and recomputes the steps
@@ -508,9 +505,6 @@ def simulate(params=None, protocol: BodyProtocol = BodyProtocol(), *, subject=No
     return BodyOutputs(protocol.times(), pts, head, torso, qs, tau, belt, stick)
 
 
-_RUNS: dict = {}
-
-
 def _validate(params: BodyParams, protocol: BodyProtocol) -> None:
     """InputError naming the first bad value: non-finite or negative, or a latency beyond the delay line."""
     for name in BodyParams._fields:
@@ -533,19 +527,21 @@ def _compiled(plant, protocol, batched, stick=False, per_subject=True):
     choice, for every subject (``device_model`` is the reference subject's, for the protocol's engine;
     :func:`jaxelbow.body.builder.subject_fields` puts ``subject``'s anthropometry into it inside the
     trace)."""
+    return _compile(plant, protocol, bool(batched), bool(stick), bool(per_subject))
+
+
+@functools.cache  # plants are built once per subject and occupant (_build_plant): one program each
+def _compile(plant, protocol, batched, stick, per_subject):
+    from .._export_cache import cached
+    from .builder import subject_fields
+
+    def one(p, subj, pas, m):
+        m = m.replace(**subject_fields(plant.model, subj))
+        return _run_one(p, plant, protocol, pas, m, stick)
+
+    run = jax.jit(jax.vmap(one, in_axes=(0, 0 if per_subject else None, None, None)) if batched else one)
     key = (plant.occupant, plant.dofs, plant.qpos0.tobytes(), protocol, batched, stick, per_subject)
-    if key not in _RUNS:
-        from .builder import subject_fields
-
-        def one(p, subj, pas, m):
-            m = m.replace(**subject_fields(plant.model, subj))
-            return _run_one(p, plant, protocol, pas, m, stick)
-
-        from .._export_cache import cached
-
-        run = jax.jit(jax.vmap(one, in_axes=(0, 0 if per_subject else None, None, None)) if batched else one)
-        _RUNS[key] = cached(run, ("body.rollout", key))
-    return _RUNS[key]
+    return cached(run, ("body.rollout", key))
 
 
 #: Threshold of the active torque's onset: the first time |τ_a − τ_0| of any DOF of a group exceeds it.

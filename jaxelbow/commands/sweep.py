@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 
 from ..errors import InputError
 
@@ -35,18 +34,15 @@ def register(sub) -> None:
 
 
 def set_host_devices(n: int) -> None:
-    """Ask XLA for ``n`` CPU host devices; must happen before JAX initialises its backends."""
-    from jax._src import xla_bridge
+    """Ask JAX for ``n`` CPU host devices (``jax_num_cpu_devices``); possible only before JAX
+    initialises its backends, and not needed where it already has ``n``."""
+    import jax
 
-    if xla_bridge.backends_are_initialized():
-        import jax
-
+    try:
+        jax.config.update("jax_num_cpu_devices", n)
+    except RuntimeError:  # backends already initialised: fine if they have enough devices
         if len(jax.devices()) < n:
-            raise InputError(f"--devices {n}: JAX is already initialised with {len(jax.devices())} device(s)")
-        return
-    flag = f"--xla_force_host_platform_device_count={n}"
-    flags = [f for f in os.environ.get("XLA_FLAGS", "").split() if not f.startswith("--xla_force_host_platform_device_count")]
-    os.environ["XLA_FLAGS"] = " ".join(flags + [flag])
+            raise InputError(f"--devices {n}: JAX is already initialised with {len(jax.devices())} device(s)") from None
 
 
 def _description(path) -> str:

@@ -6,7 +6,7 @@ with θ the forearm elevation from the initial horizontal posture (θ < 0: hand 
 The :class:`Plant` is built once from a subject and a protocol; :func:`rhs` is the right-hand side
 of the state equation, ``rhs(plant, params, state, delayed, load)``; the torque functions are pure,
 elementwise, and work on scalars or batch arrays alike. The active torque is the shared control
-law (:func:`jaxelbow.control.pid_torque`) on the delayed angle error.
+law (:func:`jaxelbow.control.controller`: PID, activation dynamics, saturation) on the delayed angle error.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ import jax
 import jax.numpy as jnp
 
 from .._fastmath import sincos
-from ..control import pid_torque
+from ..control import activation_rate as _filter_rate
+from ..control import controller
 from .anthropometry import Subject, arm_segments
 from .params import ElbowParams
 from .protocol import Protocol
@@ -79,13 +80,8 @@ def passive_torque(theta, omega, p: ElbowParams, blend):
 
 
 def activation_rate(params: ElbowParams):
-    """(on, 1/T) of the activation dynamics: on where ``activation_tau`` > 0, 1/T there and 0 elsewhere.
-
-    Constant over a run: the time stepping computes it once, outside the loop (computed inside, it
-    changed how XLA fused the torque arithmetic and so its last float32 bit between device layouts).
-    """
-    on = params.activation_tau > 0
-    return on, jnp.where(on, 1.0 / jnp.where(on, params.activation_tau, 1.0), 0.0)
+    """(on, 1/T) of the activation dynamics of ``params.activation_tau`` (:func:`jaxelbow.control.activation_rate`)."""
+    return _filter_rate(params.activation_tau)
 
 
 def rhs(plant: Plant, params: ElbowParams, state: ElbowState, delayed, load, *, gravity: float, blend: float,
@@ -99,15 +95,15 @@ def rhs(plant: Plant, params: ElbowParams, state: ElbowState, delayed, load, *, 
     torque is saturated at ``tau_max`` (inf: off).
     """
     p = params
-    e_d, edot_d = -delayed[0], -delayed[1]
-    command = pid_torque(e_d, state.error_integral, edot_d, p.kp, p.ki, p.kd, plant.hold_torque)
-    has_act, inv_tau = activation_rate(p) if activation is None else activation
-    tau_a = jnp.clip(jnp.where(has_act, state.activation, command), -p.tau_max, p.tau_max)
+    tau_a, d_integral, d_activation = controller(
+        -delayed[0], -delayed[1], state.error_integral, p.kp, p.ki, p.kd, plant.hold_torque,
+        activation=state.activation, filter_rate=activation_rate(p) if activation is None else activation,
+        tau_max=p.tau_max)
     tau_p = passive_torque(state.angle, state.angular_velocity, p, blend)
     inertia = plant.inertia + load * plant.jerk_inertia
     moment = plant.gravity_moment + load * plant.jerk_moment
     sin, cos = sincos(state.angle)  # one evaluation serves gravity and the output
     tau_g = -gravity * cos * moment  # τ_g = −g cos θ · Σ m r (the jerk mass included once it acts)
     alpha = (tau_g + tau_p + tau_a) / inertia
-    rate = ElbowState(state.angular_velocity, alpha, e_d, (command - state.activation) * inv_tau)
+    rate = ElbowState(state.angular_velocity, alpha, d_integral, d_activation)
     return rate, (tau_a, tau_p, plant.grip * sin)

@@ -1,4 +1,4 @@
-"""The elbow as a :mod:`jaxelbow.model`: what fit, sweep and population see of it.
+"""The elbow as a :class:`jaxelbow.model.Model`: what fit, sweep and population see of it.
 
 One channel, ``hand_y``: the vertical displacement of the hand grip point [m], up positive,
 downward negative (docs/channels.md).
@@ -36,6 +36,8 @@ class ElbowModel:
     fit_params: tuple = FIT_PARAMS
     default_free: tuple = ("k", "c_ext", "c_flex", "kp", "ki", "latency")  # K_d insensitive (paper)
     bounds: Mapping[str, tuple] = field(default_factory=lambda: dict(BOUNDS))
+    latency_params: tuple = ("latency",)
+    time_constant_params: tuple = ("activation_tau",)
     conditions: tuple = CONDITIONS
     channels: tuple = ("hand_y",)
     Subject: type = Subject
@@ -64,6 +66,10 @@ class ElbowModel:
     #: per-set summary columns of a sweep table: (column stem, channel, extreme, scale, unit), see
     #: jaxelbow.model.summary_columns; the elbow's peak is the lowest hand position (largest drop)
     summaries: tuple = (("", "hand_y", "min", 1e3, "mm"),)
+    #: sweeps are scored against corridors or a responses dataset ([reference] kind)
+    sweep_reference_kinds: tuple = ("corridors", "dataset")
+    #: simulate_channels is traced inside the caller's jit (sweeps wrap it in their own)
+    compiles_itself: bool = False
 
     def validate_subject(self, subject) -> None:
         from .anthropometry import validate_subject
@@ -76,19 +82,19 @@ class ElbowModel:
 
         return load_subjects(path)
 
-    def protocol_from_table(self, src: str, t, base_dir=None) -> Protocol:
+    def protocol_from_table(self, src: str, table, base_dir=None) -> Protocol:
         """The ``[protocol]`` table of a sweep file: any :class:`Protocol` field (SI)."""
         from .._io import number_value
         from ..errors import InputError
 
-        if t is None:
+        if table is None:
             return Protocol()
-        if not isinstance(t, dict):
+        if not isinstance(table, dict):
             raise InputError(f"{src}: [protocol] must be a table")
-        bad = sorted(set(t) - set(Protocol.__dataclass_fields__))
+        bad = sorted(set(table) - set(Protocol.__dataclass_fields__))
         if bad:
             raise InputError(f"{src}: [protocol]: unknown key {bad[0]!r}; valid: {', '.join(sorted(Protocol.__dataclass_fields__))}")
-        vals = {k: (v if k == "jerk_mode" else number_value(f"{src}: protocol {k}", v)) for k, v in t.items()}
+        vals = {k: (v if k == "jerk_mode" else number_value(f"{src}: protocol {k}", v)) for k, v in table.items()}
         return Protocol(**vals)
 
     def output_times(self, protocol: Protocol):

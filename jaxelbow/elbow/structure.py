@@ -29,18 +29,19 @@ def _paper_quantities(conditions):
     closed = tuple(c for c in conditions if c.startswith("closed"))
     ot, ct = PRESETS["open_eye_tensed"], PRESETS["closed_eye_tensed"]
     qs = [
-        Quantity("k", BOUNDS["k"], ot.k, PARAM_UNITS["k"], tuple(conditions), "passive stiffness, all conditions"),
+        Quantity("k", BOUNDS["k"], ot.k, PARAM_UNITS["k"], tuple(conditions), "passive stiffness, all conditions",
+                 param="k"),
         Quantity("c_tensed", BOUNDS["c_ext"], ot.c_ext, PARAM_UNITS["c_ext"], tuple(conditions),
                  "damping when tensed (both directions) and in flexion when relaxed"),
         Quantity("c_ext_relaxed", BOUNDS["c_ext"], PRESETS["open_eye_relaxed"].c_ext, PARAM_UNITS["c_ext"], relaxed,
-                 "extension damping when relaxed"),
-        Quantity("kp_open", BOUNDS["kp"], ot.kp, PARAM_UNITS["kp"], open_, "proportional gain, eyes open (tensed)"),
-        Quantity("kp_closed", BOUNDS["kp"], ct.kp, PARAM_UNITS["kp"], closed, "proportional gain, eyes closed (tensed)"),
-        Quantity("ki", BOUNDS["ki"], ot.ki, PARAM_UNITS["ki"], tuple(conditions), "integral gain (tensed)"),
-        Quantity("kd", BOUNDS["kd"], ot.kd, PARAM_UNITS["kd"], tuple(conditions), "derivative gain (tensed)"),
+                 "extension damping when relaxed", param="c_ext"),
+        Quantity("kp_open", BOUNDS["kp"], ot.kp, PARAM_UNITS["kp"], open_, "proportional gain, eyes open (tensed)", param="kp"),
+        Quantity("kp_closed", BOUNDS["kp"], ct.kp, PARAM_UNITS["kp"], closed, "proportional gain, eyes closed (tensed)", param="kp"),
+        Quantity("ki", BOUNDS["ki"], ot.ki, PARAM_UNITS["ki"], tuple(conditions), "integral gain (tensed)", param="ki"),
+        Quantity("kd", BOUNDS["kd"], ot.kd, PARAM_UNITS["kd"], tuple(conditions), "derivative gain (tensed)", param="kd"),
         Quantity("relaxed_gain_factor", (0.02, 2.0), RELAXED_GAIN_FACTOR, "-", relaxed,
                  "relaxed gains / tensed gains"),
-        Quantity("latency_closed", BOUNDS["latency"], CLOSED_EYE_LATENCY, "s", closed, "reflex latency, eyes closed"),
+        Quantity("latency_closed", BOUNDS["latency"], CLOSED_EYE_LATENCY, "s", closed, "reflex latency, eyes closed", param="latency"),
     ]
     return tuple(q for q in qs if q.conditions)
 
@@ -49,9 +50,11 @@ def _activation_quantities(conditions):
     tensed = tuple(c for c in conditions if c.endswith("tensed"))
     relaxed = tuple(c for c in conditions if c.endswith("relaxed"))
     qs = [Quantity("tau_tensed", ACTIVATION_BOUNDS, ACTIVATION_START, "s", tensed,
-                   "activation time constant of the active torque, tensed (not in the paper)", published=False),
+                   "activation time constant of the active torque, tensed (not in the paper)", published=False,
+                   param="activation_tau"),
           Quantity("tau_relaxed", ACTIVATION_BOUNDS, ACTIVATION_START, "s", relaxed,
-                   "activation time constant of the active torque, relaxed (not in the paper)", published=False)]
+                   "activation time constant of the active torque, relaxed (not in the paper)", published=False,
+                   param="activation_tau")]
     return tuple(q for q in qs if q.conditions)
 
 

@@ -123,12 +123,12 @@ def fit(
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
             raise InputError(f"bounds for {name}: ({lo!r}, {hi!r}) must be finite with 0 <= lo < hi")
         bnds[name] = (lo, hi)
-    for q in free:  # an activation time constant below the step makes the explicit filter unstable
-        if q.name.startswith("tau_") and q.unit == "s" and bnds[q.name][0] < protocol.dt:
+    for q in free:  # a time constant below the step makes the explicit filter unstable
+        if q.param in model.time_constant_params and bnds[q.name][0] < protocol.dt:
             raise InputError(f"the lower bound of {q.name} ({bnds[q.name][0]!r} s) is below the protocol's time step "
                              f"dt={protocol.dt!r} s; raise the bound or lower dt")
     for q in free:  # a latency bound beyond the delay buffer would be read past its end
-        if "latency" in q.name and bnds[q.name][1] > protocol.max_latency:
+        if q.param in model.latency_params and bnds[q.name][1] > protocol.max_latency:
             raise InputError(f"the upper bound of {q.name} ({bnds[q.name][1]!r} s) exceeds the protocol's "
                              f"max_latency={protocol.max_latency!r} s; lower the bound or raise max_latency")
     # explicit starts: the paper's values, overridden by ``initial`` (one mapping or a list of them)

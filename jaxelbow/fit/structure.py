@@ -30,6 +30,10 @@ class Quantity:
     conditions: tuple[str, ...]  # the conditions whose parameters it enters
     description: str = ""
     published: bool = True  # False: not in the source study; ``paper`` is then only the start value
+    #: the model parameter whose value it is (e.g. "latency"), or None for a quantity that scales or
+    #: sets several (the elbow's relaxed gain factor, its tensed damping); what the fit asks the model about
+    #: (``model.latency_params``, ``model.time_constant_params``)
+    param: str | None = None
 
 
 @dataclass(frozen=True)
@@ -79,10 +83,11 @@ def free_structure(model, conditions: Sequence[str] | None = None, free: Sequenc
     names (e.g. ("kp", "latency")); the default frees all of the model's ``default_free``."""
     conditions = _check_conditions(model, model.conditions if conditions is None else conditions)
     if free is None:
-        free = getattr(model, "default_free", model.fit_params)
+        free = model.default_free
     check_free(free, model.fit_params, "free")
     quantities = tuple(
-        Quantity(f"{p}[{c}]", model.bounds[p], float(getattr(model.preset(c), p)), model.param_units[p], (c,), f"{p}, {c}")
+        Quantity(f"{p}[{c}]", model.bounds[p], float(getattr(model.preset(c), p)), model.param_units[p], (c,), f"{p}, {c}",
+                 param=p)
         for c in conditions
         for p in model.fit_params
     )

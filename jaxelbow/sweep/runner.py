@@ -6,7 +6,7 @@ conditions (one reference per chunk) and are padded to ``chunk_size`` rows (one 
 padded rows are dropped before writing.
 
 Stages of one chunk, each a jitted pure function (compiled once per process and configuration,
-cached in :data:`_KERNELS`):
+cached by :func:`_kernels`):
 
 * simulate: the model's ``simulate_channels`` over the chunk (float32), its summary columns
   (:func:`jaxelbow.model.summary_columns`: the elbow's peak hand drop, its time and the final value;
@@ -30,6 +30,8 @@ removed. Trajectories (``keep_trajectories = "npz"``) go to ``OUT.trajectories/c
 """
 
 from __future__ import annotations
+
+import functools
 
 import json
 import os
@@ -80,7 +82,6 @@ class KernelConfig:
     score_channels: tuple = ()  # channels returned for scoring on the host (a multi-channel traces reference)
 
 
-_KERNELS: dict = {}
 _COMPILES = {"count": 0}
 
 
@@ -89,10 +90,9 @@ def worker_compiles() -> tuple[int, int]:
     return os.getpid(), _COMPILES["count"]
 
 
+@functools.cache
 def _kernels(cfg: KernelConfig, mesh=None):
-    key = (cfg, None if mesh is None else tuple(d.id for d in mesh.devices.flat))
-    if key in _KERNELS:
-        return _KERNELS[key]
+    """(simulate stage, score stage) of ``cfg``, built once per configuration and device mesh."""
     import jax
     import jax.numpy as jnp
 
@@ -138,10 +138,8 @@ def _kernels(cfg: KernelConfig, mesh=None):
     _COMPILES["count"] += 1
     # a model whose simulate_channels compiles itself (per protocol and batch shape: the body) runs
     # it unwrapped, so that the sweep, a population and a user's own calls share one compilation
-    own = getattr(model, "compiles_itself", False) and mesh is None
-    out = (sim_stage if own else jax.jit(sim_stage), jax.jit(score_stage) if cfg.interval is not None else None)
-    _KERNELS[key] = out
-    return out
+    own = model.compiles_itself and mesh is None
+    return sim_stage if own else jax.jit(sim_stage), jax.jit(score_stage) if cfg.interval is not None else None
 
 
 def compute_chunk(cfg: KernelConfig, params, subject, x=None, bands=None, sharding=None) -> dict:

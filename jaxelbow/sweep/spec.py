@@ -262,26 +262,24 @@ def _parse_subjects(src: str, v, subjects_file: str | None, base_dir: Path, mode
     """The sweep's subjects: the model's default subject (its label, e.g. "average"), integer ids of
     a subjects file (models that have one), or inline tables of Subject fields (any model; an
     optional ``label``; every field without a default is required)."""
-    default_label = getattr(model, "subject_label", "average")
+    default_label = model.subject_label
     fields = model.Subject._fields
     if v is None:
         v = [default_label]
     table = None
     path = None if subjects_file is None else (base_dir / subjects_file)
-    read_table = getattr(model, "subjects_table", None)
-    if subjects_file is not None and read_table is None:
-        raise InputError(f"{src}: subjects_file: model {model.name!r} has no subjects file; give subjects as "
-                         f"{default_label!r} or inline tables of {', '.join(fields)}")
 
     def get_table():
         nonlocal table
-        if read_table is None:
-            raise InputError(f"{src}: model {model.name!r} has no subjects file; give subjects as "
-                             f"{default_label!r} or inline tables of {', '.join(fields)}")
         if table is None:
-            table = read_table(path)
+            try:
+                table = model.subjects_table(path)
+            except InputError as exc:
+                raise InputError(f"{src}: {exc}") from None
         return table
 
+    if subjects_file is not None:
+        get_table()
     if v == "all":
         v = sorted(get_table())
     if isinstance(v, (str, int, dict)):
@@ -420,11 +418,6 @@ def parse_spec(data: dict, *, source: str = "<memory>", base_dir: str | Path = "
         model = get_model(model_name)
     except InputError as exc:
         raise InputError(f"{src}: {exc}") from None
-    from ..model import SWEEP_REQUIRED
-
-    lacking = [a for a in SWEEP_REQUIRED if not hasattr(model, a)]
-    if lacking:
-        raise InputError(f"{src}: model {model_name!r} cannot run sweeps: it lacks {', '.join(lacking)}")
 
     design = sw.get("design", "factorial")
     if design not in DESIGNS:
@@ -466,7 +459,7 @@ def parse_spec(data: dict, *, source: str = "<memory>", base_dir: str | Path = "
         n = 0
 
     reference = _parse_reference(src, data.get("reference"), base_dir)
-    kinds = getattr(model, "sweep_reference_kinds", ("corridors", "dataset"))
+    kinds = model.sweep_reference_kinds
     if reference is not None and reference.kind not in kinds:
         raise InputError(f"{src}: [reference]: a {model_name!r} sweep is scored against {' or '.join(kinds)}, "
                          f"not {reference.kind}")

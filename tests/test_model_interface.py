@@ -1,0 +1,188 @@
+"""The typed model interface (jaxelbow.model.Model): both shipped models conform, and a third model
+written from the interface alone (a knee: a shank pendulum, 40 lines) is fitted by the shared fit()
+without any change to it (docs/models.md, "Add your own model")."""
+
+import inspect
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxelbow.control import delay_init, delay_lag, delay_length, delay_push, delay_read, pid_torque
+from jaxelbow.errors import InputError
+from jaxelbow.fit import fit, free_structure, make_structure
+from jaxelbow.model import MEMBERS, Model, ModelProtocol, get_model, missing_members
+from jaxelbow.reference import reference_from_trace
+
+
+# --- a third model, written against the interface only ------------------------------------------------
+class KneeParams(NamedTuple):
+    k: object  # passive stiffness [N m/rad]
+    c: object  # passive damping [N m s/rad]
+    kp: object  # proportional gain [N m/rad]
+    ki: object  # integral gain [N m/(rad s)]
+    latency: object  # reflex latency [s]
+
+
+class KneeSubject(NamedTuple):
+    inertia: object = 0.35  # shank + foot about the knee [kg m^2]
+    lever: object = 0.45  # knee to ankle [m]
+
+
+@dataclass(frozen=True)
+class KneeProtocol:
+    force: float = 50.0  # a step force at the ankle from t = 0 [N]
+    duration: float = 0.4
+    dt: float = 1e-3
+    output_dt: float = 2e-3
+    max_latency: float = 0.1
+
+    @property
+    def n_outputs(self) -> int:
+        return int(round(self.duration / self.output_dt)) + 1
+
+
+_PRESETS = {"aware": KneeParams(5.0, 1.0, 40.0, 10.0, 0.0), "unaware": KneeParams(5.0, 1.0, 40.0, 10.0, 0.04)}
+
+
+@dataclass(frozen=True)
+class KneeModel:
+    name: str = "knee"
+    Params: type = KneeParams
+    param_names: tuple = KneeParams._fields
+    param_units: dict = field(default_factory=lambda: {"k": "N*m/rad", "c": "N*m*s/rad", "kp": "N*m/rad",
+                                                       "ki": "N*m/(rad*s)", "latency": "s"})
+    fit_params: tuple = KneeParams._fields
+    default_free: tuple = ("kp", "latency")
+    bounds: dict = field(default_factory=lambda: {"k": (0.0, 50.0), "c": (0.1, 10.0), "kp": (0.0, 200.0),
+                                                  "ki": (0.0, 100.0), "latency": (0.0, 0.1)})
+    latency_params: tuple = ("latency",)
+    time_constant_params: tuple = ()
+    conditions: tuple = ("aware", "unaware")
+    channels: tuple = ("ankle_x",)
+    Subject: type = KneeSubject
+    default_subject: KneeSubject = KneeSubject()
+    Protocol: type = KneeProtocol
+    default_protocol: KneeProtocol = KneeProtocol()
+    structures: dict = field(default_factory=dict)
+    subject_label: str = "reference"
+    summaries: tuple = (("ankle_x", "ankle_x", "max", 1e3, "mm"),)
+    sweep_reference_kinds: tuple = ("traces",)
+    compiles_itself: bool = False
+
+    def preset(self, condition):
+        if condition not in _PRESETS:
+            raise InputError(f"unknown knee condition {condition!r}")
+        return _PRESETS[condition]
+
+    def validate(self, params, protocol):
+        for name in self.param_names:
+            if not np.all(np.asarray(getattr(params, name), float) >= 0):
+                raise InputError(f"knee parameter {name} must be >= 0")
+
+    def simulate_channels(self, params, subject=KneeSubject(), protocol=KneeProtocol(), *, execution=None):
+        """The ankle's forward displacement [m]: I θ'' = F L − k θ − c θ' + PID(−θ(t − δ)), semi-implicit Euler."""
+        p = KneeParams(*(jnp.asarray(x) for x in params))
+        shape, dtype = jnp.broadcast_shapes(*(x.shape for x in p)), jnp.result_type(*p)
+        p = KneeParams(*(jnp.broadcast_to(x, shape).reshape(-1).astype(dtype) for x in p))
+        dt, S = protocol.dt, int(round(protocol.output_dt / protocol.dt))
+        length = delay_length(protocol.max_latency, dt)
+        lag = delay_lag(p.latency, dt, length)
+        z = jnp.zeros_like(p.k)
+
+        def step(c, n):
+            th, om, integ, line = c
+            line, taps = delay_push(line, lag, n, (th, om))
+            th_d, om_d = delay_read(taps, lag, "now")
+            tau = pid_torque(-th_d, integ, -om_d, p.kp, p.ki, 0.0) - p.k * th - p.c * om
+            om = om + dt * (protocol.force * subject.lever + tau) / subject.inertia
+            return (th + dt * om, om, integ - dt * th_d, line), subject.lever * th
+
+        def group(c, j):
+            c, y = jax.lax.scan(step, c, j * S + jnp.arange(S))
+            return c, y[0]
+
+        _, y = jax.lax.scan(group, (z, z, z, delay_init((z, z), length)), jnp.arange(protocol.n_outputs))
+        return {"ankle_x": jnp.moveaxis(y, 0, -1).reshape(shape + (protocol.n_outputs,))}
+
+    def output_times(self, protocol):
+        return jnp.arange(protocol.n_outputs) * protocol.output_dt
+
+    def validate_subject(self, subject):
+        if not float(subject.inertia) > 0:
+            raise InputError(f"inertia={subject.inertia!r} must be > 0")
+
+    def subjects_table(self, path=None):
+        raise InputError("the knee has no subjects file")
+
+    def protocol_from_table(self, src, table, base_dir=None):
+        return KneeProtocol(**(table or {}))
+
+
+KNEE = KneeModel()
+
+
+# --- the interface itself ------------------------------------------------------------------------------
+def _models():
+    return [get_model("elbow"), get_model("body"), KNEE]
+
+
+@pytest.mark.parametrize("model", _models(), ids=lambda m: m.name)
+def test_models_conform_to_the_interface(model):
+    assert isinstance(model, Model) and missing_members(model) == []
+    for name in MEMBERS:  # the methods take what the interface says they take
+        proto = getattr(Model, name, None)
+        if callable(proto) and not isinstance(proto, type):
+            want = [p for p in inspect.signature(proto).parameters if p != "self"]
+            have = inspect.signature(getattr(model, name)).parameters
+            assert set(want) <= set(have), (name, want, list(have))
+    assert isinstance(model.default_protocol, ModelProtocol)
+    assert model.param_names == model.Params._fields
+    assert set(model.fit_params) <= set(model.param_names) and set(model.fit_params) <= set(model.bounds)
+    assert set(model.default_free) <= set(model.fit_params)
+    assert set(model.latency_params) | set(model.time_constant_params) <= set(model.param_names)
+    assert set(model.param_units) == set(model.param_names)
+    assert all(u == "s" for n, u in model.param_units.items() if n in model.latency_params)
+    for c in model.conditions:
+        p = model.preset(c)
+        assert isinstance(p, model.Params)
+        for name in model.fit_params:
+            lo, hi = model.bounds[name]
+            assert lo <= float(getattr(p, name)) <= hi, (model.name, c, name)
+        model.validate(p, model.default_protocol)
+    model.validate_subject(model.default_subject)
+    with pytest.raises(InputError):
+        model.preset("no_such_condition")
+
+
+def test_an_object_that_lacks_members_is_not_a_model():
+    class Half:
+        name = "half"
+
+    assert not isinstance(Half(), Model)
+    assert "simulate_channels" in missing_members(Half()) and "latency_params" in missing_members(Half())
+
+
+def test_a_third_model_is_fitted_by_the_shared_fit():
+    """Synthetic data of the knee itself (labelled so: generated by the model being fitted) at known
+    gains and latencies: the shared fit recovers them, and its checks ask the model what a latency is."""
+    protocol = KNEE.default_protocol
+    truth = {"aware": KNEE.preset("aware")._replace(kp=60.0), "unaware": KNEE.preset("unaware")._replace(kp=60.0, latency=0.03)}
+    t = np.asarray(KNEE.output_times(protocol))
+    refs = {c: reference_from_trace(c, t, np.asarray(KNEE.simulate_channels(p, protocol=protocol)["ankle_x"]), protocol,
+                                    channel="ankle_x", source="SYNTHETIC knee")
+            for c, p in truth.items()}
+    structure = free_structure(KNEE)
+    assert make_structure(KNEE, "free").free == structure.free
+    res = fit(refs, structure, protocol=protocol, starts=4, max_steps=150, patience=20, progress=False)
+    assert res.stopped == "converged" and all(res.scores[c]["cora"].total > 0.999 for c in KNEE.conditions)
+    for c, p in truth.items():  # measured: kp 59.997 / 59.991, latency 0.02 / 29.98 ms
+        assert res.values[f"kp[{c}]"] == pytest.approx(p.kp, rel=0.01), c
+        assert res.values[f"latency[{c}]"] == pytest.approx(p.latency, abs=0.001), c
+    # the latency check comes from the model's latency_params, not from the quantity's name
+    with pytest.raises(InputError, match="max_latency"):
+        fit(refs, structure, protocol=protocol, bounds={"latency[aware]": (0.0, 0.2)}, starts=1, max_steps=1,
+            progress=False)
