@@ -14,7 +14,9 @@ import time
 from pathlib import Path
 from typing import Iterable, Iterator
 
-__all__ = ["atomic_write", "atomic_path", "progress", "umask"]
+import numpy as np
+
+__all__ = ["atomic_write", "atomic_path", "progress", "umask", "check_trace", "read_lines"]
 
 def umask() -> int:
     """The process's file-creation mask, read without changing it where the OS tells it
@@ -202,3 +204,37 @@ def number_value(where: str, v) -> float:
     if not math.isfinite(x):
         raise InputError(f"{where}={v!r} is not finite")
     return x
+
+
+def check_trace(where: str, t: np.ndarray, y: np.ndarray, lines: list | None = None, context: str = "") -> None:
+    """Strictly increasing finite time, finite values, >= 2 samples; errors name ``where`` and the line."""
+
+    def at(i: int) -> str:
+        return f"{where}:{lines[i]}{context}" if lines is not None else f"{where} (sample {i}){context}"
+
+    if t.size < 2:
+        raise InputError(f"{where}: a trace needs at least 2 samples, got {t.size}")
+    for name, a in (("time", t), ("value", y)):
+        bad = ~np.isfinite(a)
+        if bad.any():
+            raise InputError(f"{at(int(np.argmax(bad)))}: non-finite {name} {float(a[int(np.argmax(bad))])!r}")
+    d = np.diff(t)
+    if (d == 0).any():
+        i = int(np.argmax(d == 0)) + 1
+        raise InputError(f"{at(i)}: duplicate time {float(t[i])!r} s (a sample at this time already exists)")
+    if (d < 0).any():
+        i = int(np.argmax(d < 0)) + 1
+        raise InputError(f"{at(i)}: time {float(t[i])!r} s is not after the previous sample's {float(t[i - 1])!r} s "
+                         "(time must be strictly increasing)")
+
+
+def read_lines(path) -> tuple[Path, list[str]]:
+    """(path, its lines) of a UTF-8 text file (a BOM dropped); one-line errors for a missing or unreadable file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    return path, text.splitlines()

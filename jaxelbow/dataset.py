@@ -37,8 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write
+from ._io import atomic_write, check_trace as _check_trace, read_lines as _open
 from .errors import InputError, check_positive
+from .wpd import read_wpd_datasets
 from .elbow.presets import CONDITIONS
 
 __all__ = [
@@ -73,28 +74,6 @@ TIME_UNITS: Mapping[str, float] = {"s": 1.0, "ms": 1e-3}
 LENGTH_UNITS: Mapping[str, float] = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 
 TrialKey = tuple[int, str, int]  # (subject, condition, trial)
-
-
-def _check_trace(where: str, t: np.ndarray, y: np.ndarray, lines: list | None = None, context: str = "") -> None:
-    """Strictly increasing finite time, finite values, >= 2 samples; errors name ``where`` and the line."""
-
-    def at(i: int) -> str:
-        return f"{where}:{lines[i]}{context}" if lines is not None else f"{where} (sample {i}){context}"
-
-    if t.size < 2:
-        raise InputError(f"{where}: a trace needs at least 2 samples, got {t.size}")
-    for name, a in (("time", t), ("value", y)):
-        bad = ~np.isfinite(a)
-        if bad.any():
-            raise InputError(f"{at(int(np.argmax(bad)))}: non-finite {name} {float(a[int(np.argmax(bad))])!r}")
-    d = np.diff(t)
-    if (d == 0).any():
-        i = int(np.argmax(d == 0)) + 1
-        raise InputError(f"{at(i)}: duplicate time {float(t[i])!r} s (a sample at this time already exists)")
-    if (d < 0).any():
-        i = int(np.argmax(d < 0)) + 1
-        raise InputError(f"{at(i)}: time {float(t[i])!r} s is not after the previous sample's {float(t[i - 1])!r} s "
-                         "(time must be strictly increasing)")
 
 
 def trial_key(key, where: str) -> TrialKey:
@@ -181,18 +160,6 @@ class ResponseSet(Mapping):
                 if (s, c, first) in self._data and (s, c, second) in self._data:
                     out[(s, c)] = [self._data[(s, c, first)], self._data[(s, c, second)]]
         return out
-
-
-def _open(path) -> tuple[Path, list[str]]:
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"{path}: file not found") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    return path, text.splitlines()
-
 
 
 def find_responses(path, what: str = "--data") -> Path:
@@ -283,61 +250,6 @@ def write_responses(path, responses: Mapping, *, comments: Iterable[str] = ()) -
         for (s, c, tr), (t, y) in rs.items():
             for ti, yi in zip(t, y):
                 w.writerow((s, c, tr, f"{ti:.6f}", f"{yi * 1e3:.3f}"))
-
-
-def read_wpd_datasets(path, names, *, sort: bool = True, ignore_unmapped: bool = False) -> dict:
-    """The datasets ``names`` of a WebPlotDigitizer "export all datasets" CSV as ``{name: (x, y,
-    line numbers)}`` in the file's own units (layout and rules: :func:`read_webplotdigitizer`)."""
-    path, lines = _open(path)
-    rows = list(csv.reader(lines))
-    if len(rows) < 3:
-        raise InputError(f"{path}: a WebPlotDigitizer export needs a names row, an X,Y row and data ({len(rows)} rows)")
-    names_row, xy_row = rows[0], rows[1]
-    columns: dict[str, int] = {}
-    for j, name in enumerate(names_row):
-        name = name.strip()
-        if not name:
-            continue
-        if name in columns:
-            raise InputError(f"{path}:1: dataset name {name!r} appears twice")
-        sub = [c.strip().upper() for c in xy_row[j:j + 2]]
-        if sub != ["X", "Y"]:
-            raise InputError(f"{path}:2: dataset {name!r} (column {j + 1}) should have X,Y under it, found {sub}")
-        columns[name] = j
-    if not columns:
-        raise InputError(f"{path}:1: no dataset names in the first row")
-    missing = [n for n in names if n not in columns]
-    if missing:
-        raise InputError(f"{path}: dataset(s) {', '.join(map(repr, missing))} not in the file (have {', '.join(columns)})")
-    unmapped = [n for n in columns if n not in names]
-    if unmapped and not ignore_unmapped:
-        raise InputError(f"{path}: dataset(s) {', '.join(map(repr, unmapped))} have no mapping "
-                         "(map them or pass ignore_unmapped=True)")
-    out = {}
-    for name in names:
-        j = columns[name]
-        t, y, ln = [], [], []
-        for lineno, row in enumerate(rows[2:], start=3):
-            cx = row[j].strip() if j < len(row) else ""
-            cy = row[j + 1].strip() if j + 1 < len(row) else ""
-            if not cx and not cy:
-                continue
-            if not cx or not cy:
-                raise InputError(f"{path}:{lineno}: dataset {name!r} has an X without a Y or a Y without an X")
-            try:
-                t.append(float(cx))
-                y.append(float(cy))
-            except ValueError:
-                raise InputError(f"{path}:{lineno}: dataset {name!r}: not a number: {cx!r}, {cy!r}") from None
-            ln.append(lineno)
-        t, y, ln = np.asarray(t), np.asarray(y), np.asarray(ln)
-        if sort:
-            order = np.argsort(t, kind="stable")
-            t, y, ln = t[order], y[order], ln[order]
-        if t.size < 2:
-            raise InputError(f"{path}: dataset {name!r} has {t.size} point(s), need at least 2")
-        out[name] = (t, y, ln)
-    return out
 
 
 def read_webplotdigitizer(path, mapping: Mapping, *, x_unit: str = "ms", y_unit: str = "mm",

@@ -19,7 +19,6 @@ import html
 import io
 import math
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -72,8 +71,8 @@ def _table(header, rows, left: int = 1) -> str:
 
 def _responses(fit: dict, fit_path: Path, data):
     """(source, ResponseSet, note): the data of ``fit.json`` or ``data``, read as the fit read them."""
-    from .commands._common import load_responses
     from .fit.report import file_sha256
+    from .readers import load_responses
 
     d = fit["data"]
     reader = d.get("reader") or {"format": "csv"}
@@ -86,11 +85,10 @@ def _responses(fit: dict, fit_path: Path, data):
     if not p.exists():
         raise InputError(f"{'--data' if data is not None else 'data.source'} {src}: not found"
                          + ("" if data is not None else "; point --data at the responses"))
-    args = SimpleNamespace(mapping=reader.get("mapping"), channel=reader.get("channel"),
-                           point=reader.get("point", "grip"), t0=reader.get("t0"), cfc=reader.get("cfc"))
-    if reader.get("format", "csv") == "csv":
-        args = SimpleNamespace()
-    source, responses = load_responses(p, args, "--data")
+    options = {} if reader.get("format", "csv") == "csv" else {
+        "mapping": reader.get("mapping"), "channel": reader.get("channel"), "point": reader.get("point", "grip"),
+        "t0": reader.get("t0"), "cfc": reader.get("cfc")}
+    source, responses = load_responses(p, "--data", **options)
     note = None
     if d.get("sha256") and file_sha256(source) != d["sha256"]:
         note = (f"the data at {source} differ from those the fit read (sha256 {d['sha256'][:12]}...): the scores "

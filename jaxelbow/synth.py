@@ -285,7 +285,7 @@ def structured_volunteers(values: Mapping[str, float], *, structure: str = "pape
     from .dataset import ResponseSet
     from .elbow.model import ELBOW
     from .elbow.protocol import Protocol
-    from .fit.structure import make_structure
+    from .structure import make_structure
 
     check_positive("frame_rate", frame_rate)
     check_nonnegative("noise_sd", noise_sd)

@@ -1,4 +1,4 @@
-"""Parity of the core simulator with its peers (jaxelbow.baselines): MuJoCo MJX, the numba loop,
+"""Parity of the core simulator with its peers (benchmarks/baselines/elbow.py): MuJoCo MJX, the numba loop,
 the plain Python loop and an adaptive SciPy solver implement the same model (docs/model.md §3–§4) independently."""
 
 import numpy as np

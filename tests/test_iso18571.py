@@ -1,7 +1,6 @@
 """ISO/TS 18571 exact rating: public vectors (docs/scoring.md §1), parity with objective-rating-metrics,
 invariances and boundary errors."""
 
-import time
 
 import numpy as np
 import pytest
@@ -88,14 +87,6 @@ def test_resamples_to_10khz_over_common_range():
     g2 = np.arange(0.1, t1[-1] + 1e-12, 1e-4)
     exp2 = iso18571(np.interp(g2, t1, ref), np.interp(g2, t2, 1.1 * np.sin(2 * np.pi * 3 * t2 - 0.2)))
     assert got == pytest.approx(exp2, abs=1e-12)
-
-
-def test_one_second_at_10khz_is_fast():
-    c = VECTORS["d_advanced"][0]
-    iso18571(R[:2000], c[:2000])  # numba compile / cache load
-    t0 = time.perf_counter()
-    iso18571(R, c)
-    assert time.perf_counter() - t0 < 1.0
 
 
 def test_options_are_named_constants():

@@ -18,7 +18,15 @@ def _section(title: str) -> str:
 
 def test_quick_start_python_block_runs(tmp_path):
     code = re.search(r"```python\n(.*?)```", _section("Quick start (library)"), re.S).group(1)
-    code += "\nassert s.peak_y.shape == (10_000,) and cora.shape == (10_000,) and float(g) == float(g)\n"
+    # the gradient against a central difference of the same function (measured: 1.3204e-3 against
+    # 1.3184e-3 m per N m/rad); the exact CORA of the sets spans a range and peaks inside it (0.24-0.82)
+    code += (
+        "\nassert s.peak_y.shape == (10_000,) and cora.shape == (10_000,)"
+        "\npeak = lambda kp: float(je.simulate(p._replace(kp=kp), save='summary').peak_y)"
+        "\nfd = (peak(51.0) - peak(49.0)) / 2"
+        "\nassert float(g) > 0 and abs(float(g) - fd) < 0.01 * fd, (float(g), fd)"
+        "\nassert 0 <= float(cora.min()) < float(cora.max()) - 0.3 and float(cora.max()) <= 1"
+        "\nassert 20 < float(p.kp[int(jnp.argmax(cora))]) < 120\n")
     r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
 

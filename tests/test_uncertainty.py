@@ -214,7 +214,7 @@ def test_nuts_agrees_with_laplace_where_identified_and_not_where_the_profile_is_
     """Open eyes, truth latency 0 (on its lower bound) and K_p 70: K_p is well identified, so the
     NUTS and Laplace intervals agree; the posterior of the latency piles up against its bound,
     where the likelihood is flat and the Normal in the unconstrained coordinate is a poor
-    approximation, so there they disagree. Short chains (time-boxed): checks of agreement, not
+    approximation, so there they disagree: the NUTS interval is the narrower one. Short chains (time-boxed): checks of agreement, not
     of convergence, which the run reports by itself."""
     from jaxelbow.fit.posterior import nuts
 
@@ -233,10 +233,12 @@ def test_nuts_agrees_with_laplace_where_identified_and_not_where_the_profile_is_
                                                                                                    u.intervals[kp])
     lw = u.intervals[lat][1] - u.intervals[lat][0]
     nw = post["intervals"][lat][1] - post["intervals"][lat][0]
-    assert nw > 1.5 * lw or nw < lw / 1.5, (post["intervals"][lat], u.intervals[lat])
+    # the posterior piles up against the bound, the Laplace Normal spills past it: the NUTS interval is
+    # the narrower one (measured 0.03-0.77 ms against 0.06-2.1 ms)
+    assert nw < lw / 1.5 and post["intervals"][lat][1] < u.intervals[lat][1], (post["intervals"][lat], u.intervals[lat])
     # short chains: not converged to 1.01, but a broken sampler would be far off
     assert all(v is not None and v < 1.15 for v in post["rhat"].values()), post["rhat"]
-    assert post["mass_matrix"] == "dense" and post["target_accept"] == 0.95 and post["divergences"] >= 0
+    assert post["mass_matrix"] == "dense" and post["target_accept"] == 0.95 and post["divergences"] <= 2  # measured: 0 of 240
     assert set(post["ess"]) == {kp, lat} and all(v > 20 for v in post["ess"].values()), post["ess"]
     with pytest.raises(je.InputError, match="chains=1 must be an integer >= 2"):
         nuts(result, s, u, chains=1)

@@ -28,8 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import finite_number, read_csv_table
+from .._io import check_trace, finite_number, read_csv_table
 from ..errors import InputError
+from ..wpd import read_wpd_datasets
 
 __all__ = ["CHANNEL_UNITS", "read_body_traces", "write_body_traces", "synthetic_body_traces", "COLUMNS",
            "read_body_webplotdigitizer", "WPD_MAPPING_COLUMNS"]
@@ -92,8 +93,6 @@ def read_body_webplotdigitizer(path, mapping_csv) -> dict[str, dict[str, tuple[n
     condition and channel, the figure's time axis unit (``s`` or ``ms``, time from the load onset)
     and its value unit (``m``/``mm`` for displacements, ``rad``/``deg`` for angles, ``N``). Every
     dataset of the export must be mapped; points are sorted by time. Errors name the file and line."""
-    from ..dataset import read_wpd_datasets
-
     mpath = Path(mapping_csv)
     if not mpath.is_file():
         raise InputError(f"WebPlotDigitizer mapping not found: {mpath}")
@@ -119,14 +118,12 @@ def read_body_webplotdigitizer(path, mapping_csv) -> dict[str, dict[str, tuple[n
         if any(v[:2] == (get["condition"], ch) for v in spec.values()):
             raise InputError(f"{where}: {get['condition']} {ch} already has a dataset")
         spec[get["dataset"]] = (get["condition"], ch, _TIME_TO_S[get["x_unit"]], _TO_SI[si][get["y_unit"]])
-    from ..dataset import _check_trace
-
     data = read_wpd_datasets(path, list(spec))
     out: dict = {}
     for name, (cond, ch, sx, sy) in spec.items():
         t, y, ln = data[name]
         t, y = t * sx, y * sy
-        _check_trace(str(path), t, y, list(ln), f" (dataset {name!r})")  # finite, strictly increasing time
+        check_trace(str(path), t, y, list(ln), f" (dataset {name!r})")  # finite, strictly increasing time
         out.setdefault(cond, {})[ch] = (t, y)
     return out
 

@@ -260,42 +260,24 @@ def add_isomme_args(p: argparse.ArgumentParser) -> None:
                    "first (SAE J211 class 60, 180, 600 or 1000); refused when the sampling rate is below 10 x CFC")
 
 
+def _isomme_options(args) -> dict:
+    """The ISO-MME reading options of parsed arguments (absent ones at their defaults)."""
+    return {"mapping": getattr(args, "mapping", None), "channel": getattr(args, "channel", None),
+            "cfc": getattr(args, "cfc", None), "t0": getattr(args, "t0", None), "point": getattr(args, "point", "grip")}
+
+
 def refuse_isomme_options(args, path, what: str) -> None:
     """One line if an ISO-MME reading option was given for data that are not ISO-MME tests."""
-    given = [o for o, v in (("--mapping", getattr(args, "mapping", None)),
-                            ("--channel", getattr(args, "channel", None)),
-                            ("--cfc", getattr(args, "cfc", None)),
-                            ("--t0", getattr(args, "t0", None)),
-                            ("--point", None if getattr(args, "point", "grip") == "grip" else args.point)) if v is not None]
-    if given:
-        raise InputError(f"{given[0]} applies to a folder of ISO-MME tests; {what} {path} is not one")
+    from ..readers import refuse_isomme_options as refuse
+
+    refuse(path, what, **_isomme_options(args))
 
 
 def load_responses(path, args, what: str = "--data"):
-    """``(source path, ResponseSet)`` from a responses CSV, a folder holding one, or a folder of ISO-MME
-    tests (then ``args.mapping``, ``channel``, ``point``, ``t0`` and ``cfc`` apply); ISO-MME options
-    given for a CSV are refused in one line."""
-    from .. import dataset, isomme
+    """:func:`jaxelbow.readers.load_responses` with the reading options of ``args``."""
+    from ..readers import load_responses as load
 
-    p = Path(path)
-    if p.is_file() and p.suffix.lower() == ".mme":
-        p = p.parent  # one test: its folder
-    if p.is_dir() and isomme.is_isomme(p):
-        point = getattr(args, "point", "grip")
-        if point not in ("grip", "wrist"):
-            raise InputError(f"--point {point!r}; valid: grip, wrist")
-        from ..elbow.anthropometry import AVERAGE_SUBJECT, arm_segments
-
-        seg = arm_segments(AVERAGE_SUBJECT)  # r_h / L_f is the same for every stature (de Leva ratios)
-        scale = float(seg.grip / seg.forearm_length) if point == "wrist" else 1.0
-        responses = isomme.responses_from_isomme(p, mapping=getattr(args, "mapping", None),
-                                                 channel=getattr(args, "channel", None),
-                                                 t0=getattr(args, "t0", None) or 0.0, cfc=getattr(args, "cfc", None),
-                                                 scale=scale)
-        return p, responses
-    refuse_isomme_options(args, path, what)
-    src = dataset.find_responses(path, what)
-    return src, dataset.read_responses(src)
+    return load(path, what, **_isomme_options(args))
 
 
 def reader_options(src, args) -> dict:

@@ -154,7 +154,7 @@ def run_fit(args) -> int:
     from ..body.data import read_body_traces, synthetic_body_traces, write_body_traces
     from ..body.rollout import BodyProtocol
     from ..fit import fit
-    from ..fit.structure import free_structure
+    from ..structure import free_structure
     from ..reference import reference_from_traces
 
     protocol = BodyProtocol(scenario=sc, occupant=args.occupant, belt=args.belt)

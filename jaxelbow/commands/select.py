@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from ..elbow.model import ELBOW
     from ..fit.report import file_sha256, provenance, write_json
     from ..fit.selection import compare, format_selection
-    from ..fit.structure import make_structure
+    from ..structure import make_structure
     from ..resources import default_dataset
 
     for name in candidates:  # a bad name: one line, before the data are read or anything is printed

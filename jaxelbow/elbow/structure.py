@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from ..fit.structure import Quantity, Structure, check_free
+from ..structure import Quantity, Structure, check_free
 from .params import PARAM_UNITS, ElbowParams
 from .presets import BOUNDS, CLOSED_EYE_LATENCY, CONDITIONS, PRESETS, RELAXED_GAIN_FACTOR
 

@@ -8,7 +8,7 @@ samples).
 """
 
 from .optimize import FitResult, fit, score_exact
-from .structure import Quantity, Structure, free_structure, make_structure
+from ..structure import Quantity, Structure, free_structure, make_structure
 from .transforms import to_bounded, to_unconstrained
 from .uncertainty import Uncertainty, laplace, samples_from_responses
 

@@ -431,7 +431,7 @@ def population_volunteers(mean: Mapping[str, float], spread_u: Mapping[str, floa
     from ..elbow.model import ELBOW
     from ..elbow.protocol import Protocol
     from ..synth import _video
-    from .structure import make_structure
+    from ..structure import make_structure
 
     st = make_structure(ELBOW, structure)
     conds = list(st.conditions if conditions is None else conditions)

@@ -25,7 +25,7 @@ import optax
 from ..errors import InputError
 from ..metrics import CoraRating, SoftCoraOptions
 from ..reference import MODES, Reference, iso_score, score
-from .structure import Structure
+from ..structure import Structure
 from .transforms import to_bounded, to_unconstrained
 
 __all__ = ["FitResult", "fit", "score_exact"]

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import InputError
 from .optimize import fit
-from .structure import make_structure
+from ..structure import make_structure
 from .uncertainty import AUTOCORRELATED, laplace, predictive_nll, samples_from_responses
 
 __all__ = ["compare", "CANDIDATES", "format_selection"]

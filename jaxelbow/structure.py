@@ -16,7 +16,7 @@ from typing import Callable, Mapping, Sequence
 
 import jax.numpy as jnp
 
-from ..errors import InputError
+from .errors import InputError
 
 __all__ = ["Quantity", "Structure", "free_structure", "make_structure", "check_free"]
 
