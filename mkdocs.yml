@@ -22,6 +22,7 @@ nav:
   - Home: index.md
   - The elbow model: model.md
   - The whole body: body.md
+  - Models and layers: models.md
   - Scoring: scoring.md
   - Fitting and intervals: fitting.md
   - The muscle-driven generator: muscle.md
