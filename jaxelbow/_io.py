@@ -7,6 +7,8 @@ tqdm bar only on a terminal and otherwise prints a few plain lines (no carriage 
 from __future__ import annotations
 
 import contextlib
+import csv
+import math
 import os
 import sys
 import tempfile
@@ -15,6 +17,8 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 import numpy as np
+
+from .errors import InputError
 
 __all__ = ["atomic_write", "atomic_path", "progress", "umask", "check_trace", "read_lines"]
 
@@ -42,8 +46,6 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.is_dir():
-        from .errors import InputError
-
         raise InputError(f"output path {path} is a directory; give a file name")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix + ".tmp", dir=path.parent)
     os.fchmod(fd, 0o666 & ~umask())  # mkstemp makes 0600; outputs get the user's usual permissions
@@ -69,8 +71,6 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
 def write_csv(path, header, rows, *, comments=()) -> None:
     """A CSV written atomically: ``comments`` first (each a line starting ``# ``), then the header
     and the rows."""
-    import csv
-
     with atomic_write(path, newline="") as fh:
         for c in comments:
             fh.write(f"# {c}\n")
@@ -161,10 +161,6 @@ def read_csv_table(path, required, *, empty: str, hint: str = ""):
     ``(header, rows)`` with ``rows`` = [(line number, cells)]. An empty file raises
     ``InputError("{path}: {empty}")``, a header without one of ``required`` names the line, the
     missing columns and the ones it has (then ``hint``)."""
-    import csv
-
-    from .errors import InputError
-
     with open(path, newline="", encoding="utf-8-sig") as fh:  # a BOM (Excel) is not part of the first column
         lines = [(n, t) for n, t in enumerate(fh, start=1) if t.strip() and not t.lstrip().startswith("#")]
     if not lines:
@@ -178,10 +174,6 @@ def read_csv_table(path, required, *, empty: str, hint: str = ""):
 
 def finite_number(where: str, label: str, raw: str) -> float:
     """``float(raw)``, or ``InputError("{where}: {label}={raw!r} is not a number | is not finite")``."""
-    import math
-
-    from .errors import InputError
-
     try:
         x = float(raw)
     except ValueError:
@@ -194,10 +186,6 @@ def finite_number(where: str, label: str, raw: str) -> float:
 def number_value(where: str, v) -> float:
     """A parsed (TOML, JSON) value that must be a finite number: ``float(v)``, or
     ``InputError("{where}={v!r} is not a number | is not finite")`` (booleans are not numbers)."""
-    import math
-
-    from .errors import InputError
-
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise InputError(f"{where}={v!r} is not a number")
     x = float(v)

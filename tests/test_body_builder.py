@@ -110,9 +110,9 @@ def test_model_topology(model):
     assert model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
     np.testing.assert_allclose(model.opt.gravity, [0, 0, -9.81])
     np.testing.assert_allclose(model.body_mass[1:], segment_properties(DEFAULT_BODY_SUBJECT).mass, rtol=1e-12)
-    again = build_spec().compile()  # the spec is the model's source: it compiles to the same bodies and masses
-    assert again.nbody == model.nbody and again.njnt == model.njnt
-    np.testing.assert_array_equal(again.body_mass, model.body_mass)
+    spec_bodies = [b for b in build_spec().bodies if b.name != "world"]  # the spec states each segment's inertia
+    assert [b.name for b in spec_bodies] == list(SEGMENTS) and all(b.explicitinertial for b in spec_bodies)
+    np.testing.assert_allclose([b.mass for b in spec_bodies], segment_properties(DEFAULT_BODY_SUBJECT).mass, rtol=1e-6)
 
 
 def _csv_angles(name):

@@ -36,6 +36,7 @@ BAD = {
     "subjects file": ({"subjects_file": "s.csv"}, "has no subjects file"),
     "unknown subject field": ({"subjects": [{"stature": 1.7}]}, "unknown key 'stature'"),
     "no subjects file": ({"subjects": [2]}, "has no subjects file"),
+    "a boolean subject": ({"subjects": [True]}, "subject True must be 'reference', or an inline table of height_m"),
     "unknown body parameter": ({"parameters": {"kp_tail": {"kind": "list", "values": [1.0]}}}, "unknown parameter 'kp_tail'"),
     "unknown condition": ({"conditions": ["open_eye_tensed"]}, "unknown condition 'open_eye_tensed'"),
     "unknown protocol key": ({"protocol": {"scenario": "braking", "dtt": 1}}, "unknown key 'dtt'"),

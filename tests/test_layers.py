@@ -67,8 +67,9 @@ def _imports(name: str, path: Path, is_pkg: bool):
             else:
                 mod = node.module or ""
             # "from . import x" names a submodule x, or a name of the package itself; "from .m import x" module m
-            targets = [mod] if node.module else [f"{mod}.{a.name}" if _is_module(f"{mod}.{a.name}") else mod
-                                                 for a in node.names]
+            package_itself = node.module is None or (not node.level and mod == "jaxelbow")
+            targets = [f"{mod}.{a.name}" if _is_module(f"{mod}.{a.name}") else mod for a in node.names] \
+                if package_itself else [mod]
         else:
             continue
         for t in targets:
@@ -101,6 +102,7 @@ def test_imports_point_towards_the_core():
     ("from ..commands import fit\n", "jaxelbow.commands"),
     ("def f():\n    from ..cli import main\n", "jaxelbow.cli"),
     ("import jaxelbow.sweep.runner\n", "jaxelbow.sweep.runner"),
+    ("from jaxelbow import cli\n", "jaxelbow.cli"),
 ])
 def test_the_check_sees_every_kind_of_import(tmp_path, source, expect):
     """The parser behind the contract finds relative, function-local and absolute imports (a check

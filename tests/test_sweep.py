@@ -121,6 +121,8 @@ BAD = {
     "unknown condition": ({"conditions": ["eyes_shut"], "parameters": {"kp": {"kind": "list", "values": [1.0]}}},
                           "unknown condition 'eyes_shut'"),
     "unknown subject": ({"subjects": [9], "parameters": {"kp": {"kind": "list", "values": [1.0]}}}, "subject 9"),
+    "a boolean subject": ({"subjects": [True], "parameters": {"kp": {"kind": "list", "values": [1.0]}}},
+                          "subject True must be 'average', an integer id in its subjects file, or an inline table"),
     "unknown sampler": ({"sweep": {"sampler": "halton", "n": 2},
                          "parameters": {"kp": {"kind": "uniform", "low": 1, "high": 2}}}, "sampler='halton'"),
     "metrics without reference": ({"parameters": {"kp": {"kind": "list", "values": [1.0]}},

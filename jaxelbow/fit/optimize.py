@@ -24,6 +24,7 @@ import optax
 
 from ..errors import InputError
 from ..metrics import CoraRating, SoftCoraOptions
+from ..model import missing_members
 from ..reference import MODES, Reference, iso_score, score
 from ..structure import Structure
 from .transforms import to_bounded, to_unconstrained
@@ -102,6 +103,10 @@ def fit(
     """
     t_start = time.perf_counter()
     model = structure.model
+    lacking = missing_members(model)
+    if lacking:
+        raise InputError(f"{type(model).__name__} is not a jaxelbow model (jaxelbow.model.Model): it lacks "
+                         f"{', '.join(lacking)}")
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
     refs = _check(references, structure, objective, protocol)

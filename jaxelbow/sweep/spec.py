@@ -45,7 +45,7 @@ import numpy as np
 
 from .._io import number_value as _number
 from ..errors import InputError
-from ..model import get_model
+from ..model import get_model, missing_members
 from ..elbow.protocol import Protocol
 
 __all__ = [
@@ -314,7 +314,11 @@ def _parse_subjects(src: str, v, subjects_file: str | None, base_dir: Path, mode
                 raise InputError(f"{where}: {exc}") from None
             out.append(entry(s.get("label", f"subject{i + 1}"), sub))
         else:
-            ids = f"an integer id in {path}, " if read_table is not None else ""
+            try:  # integer ids only where the model has a subjects file
+                get_table()
+                ids = f"an integer id in {path or 'its subjects file'}, "
+            except InputError:
+                ids = ""
             raise InputError(f"{src}: subject {s!r} must be {default_label!r}, {ids}or an inline table "
                              f"of {', '.join(fields)}")
     if len({e.label for e in out}) != len(out):
@@ -418,6 +422,9 @@ def parse_spec(data: dict, *, source: str = "<memory>", base_dir: str | Path = "
         model = get_model(model_name)
     except InputError as exc:
         raise InputError(f"{src}: {exc}") from None
+    lacking = missing_members(model)
+    if lacking:
+        raise InputError(f"{src}: model {model_name!r} is not a jaxelbow model: it lacks {', '.join(lacking)}")
 
     design = sw.get("design", "factorial")
     if design not in DESIGNS:
