@@ -97,7 +97,7 @@ def main():
     import jax
 
     from jaxelbow.metrics import CoraOptions, cora_batch
-    from jaxelbow.metrics._synthetic import random_family
+    from benchmarks.families import random_family
 
     t = np.arange(args.samples) * (1.0 / args.samples)
     _, ref, ys = random_family(args.batch, seed=0, t=t)

@@ -108,7 +108,7 @@ def main():
     soft = SoftCoraOptions()
     t0 = time.perf_counter()
     if args.family == "synthetic":
-        from jaxelbow.metrics._synthetic import random_family
+        from benchmarks.families import random_family
 
         t, ref, ys = random_family(args.n, seed=args.seed)
         cases = [("synthetic", ref, ys)]

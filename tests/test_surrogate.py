@@ -16,7 +16,7 @@ from jaxelbow.metrics import (
     soft_cora_batch,
     soft_cora_ratings,
 )
-from jaxelbow.metrics._synthetic import REFERENCE_PARAMS, random_family
+from benchmarks.families import REFERENCE_PARAMS, random_family
 
 T, REF, FAMILY = random_family(300, seed=3)
 DT = 1e-3

@@ -15,7 +15,10 @@ import pytest
 
 from jaxelbow import AVERAGE_SUBJECT, CONDITIONS, InputError, Protocol, preset, simulate
 from jaxelbow.sweep import connect_scheduler, load_spec, parse_spec, run_sweep
-from jaxelbow.sweep.runner import PARAM_COLUMNS
+from jaxelbow.elbow.model import ELBOW
+from jaxelbow.sweep.runner import param_columns
+
+PARAM_COLUMNS = param_columns(ELBOW)
 
 ROOT = Path(__file__).resolve().parent.parent
 CHUNK = 16

@@ -98,7 +98,7 @@ __all__ = [
     "BodyDimensions",
     "BodySubject",
     "SegmentProperties",
-    "body_dimensions",
+    "segments_and_dimensions",
     "de_leva_table",
     "segment_properties",
     "validate_body_subject",
@@ -365,7 +365,9 @@ def _blend(male, female, w):
     return type(male)(*(mix(a, b) for a, b in zip(male, female)))
 
 
-def _both(subject: BodySubject):
+def segments_and_dimensions(subject: BodySubject) -> tuple[SegmentProperties, BodyDimensions]:
+    """:class:`SegmentProperties` and :class:`BodyDimensions` of a subject, computed together (the
+    sexes' values blended by ``female``); jnp-traceable, batched like the subject."""
     H = jnp.asarray(subject.height_m, dtype=float)
     M = jnp.asarray(subject.body_mass_kg, dtype=float)
     w = jnp.asarray(subject.female, dtype=float)
@@ -381,9 +383,4 @@ def segment_properties(subject: BodySubject) -> SegmentProperties:
     jnp-traceable: works under ``jit`` and ``vmap``; a batched subject gives leading batch axes.
     Assumes a valid subject (:func:`validate_body_subject`).
     """
-    return _both(subject)[0]
-
-
-def body_dimensions(subject: BodySubject) -> BodyDimensions:
-    """The joint- and site-placing lengths of :class:`BodyDimensions` (jnp-traceable, batched like the subject)."""
-    return _both(subject)[1]
+    return segments_and_dimensions(subject)[0]

@@ -32,7 +32,8 @@ Signs (all angles in rad, 0 = standing reference):
 
 Inertia: explicit ``mass``/``ipos``/``inertia`` per body (``explicitinertial``, diagonal, ``iquat``
 identity; ``compiler.inertiafromgeom`` off) from :func:`~jaxelbow.body.anthropometry.segment_properties`.
-Joint centres and sites from :func:`~jaxelbow.body.anthropometry.body_dimensions`. The trunk joints
+Joint centres and sites from the :class:`~jaxelbow.body.anthropometry.BodyDimensions` of
+:func:`~jaxelbow.body.anthropometry.segments_and_dimensions`. The trunk joints
 (H-point, omphalion, xiphion, suprasternale, mid-gonion levels) lie on one vertical line through the
 H-point in the reference posture (a simplification: no spinal curvature, no antero-posterior offset
 between the spine and the sternal landmarks). Geoms are capsules for display only (contype =
@@ -75,7 +76,7 @@ from .anthropometry import (
     DEFAULT_BODY_SUBJECT,
     SEGMENTS,
     BodySubject,
-    _both,
+    segments_and_dimensions,
     validate_body_subject,
 )
 
@@ -152,7 +153,7 @@ def _kind(seg: str) -> str:
 
 def _layout(subject: BodySubject) -> dict:
     """Every subject-dependent number of the model, as jnp arrays (batched like the subject)."""
-    p, d = _both(subject)
+    p, d = segments_and_dimensions(subject)
     H = jnp.broadcast_to(jnp.asarray(subject.height_m, dtype=p.mass.dtype), p.mass.shape[:-1])
     idx = {s: i for i, s in enumerate(SEGMENTS)}
     L = {s: p.length[..., i] for s, i in idx.items()}

@@ -5,8 +5,8 @@ Stage "sweep / population" of the pipeline (docs/index.md): :mod:`.spec` (defini
 :mod:`.population` (sampled subjects x parameter distributions, corridors, variance shares).
 """
 
-from .runner import CORA_COLUMNS, ISO_COLUMNS, PARAM_COLUMNS, SweepResult, connect_scheduler, local_cluster, run_sweep
+from .runner import CORA_COLUMNS, ISO_COLUMNS, SweepResult, param_columns, connect_scheduler, local_cluster, run_sweep
 from .spec import SweepSpec, design_points, load_spec, parse_spec
 
-__all__ = ["SweepSpec", "load_spec", "parse_spec", "design_points", "run_sweep", "SweepResult", "PARAM_COLUMNS",
+__all__ = ["SweepSpec", "load_spec", "parse_spec", "design_points", "run_sweep", "SweepResult", "param_columns",
            "CORA_COLUMNS", "ISO_COLUMNS", "connect_scheduler", "local_cluster"]

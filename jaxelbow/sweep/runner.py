@@ -47,15 +47,12 @@ from ..metrics import CoraRating, IsoRating
 
 from .._io import atomic_path, atomic_write
 from ..errors import InputError
-from ..elbow.params import PARAM_NAMES, PARAM_UNITS
 from ..model import column_name
 from .spec import SweepSpec, condition_params, design_points
 
-__all__ = ["run_sweep", "SweepResult", "PARAM_COLUMNS", "param_columns", "CORA_COLUMNS", "ISO_COLUMNS", "compute_chunk",
+__all__ = ["run_sweep", "SweepResult", "param_columns", "CORA_COLUMNS", "ISO_COLUMNS", "compute_chunk",
            "KernelConfig", "connect_scheduler", "local_cluster", "worker_compiles"]
 
-#: ElbowParams field -> Parquet column (SI, unit in the name); any model's: :func:`param_columns`.
-PARAM_COLUMNS = {f: column_name(f, PARAM_UNITS[f]) for f in PARAM_NAMES}
 
 
 def param_columns(model) -> dict:

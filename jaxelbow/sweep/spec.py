@@ -149,15 +149,8 @@ class SweepSpec:
         d = asdict(self)
         d.pop("description")
         d.pop("source")
-        if d["model"] == "elbow":  # the elbow's tables keep the fingerprints they had before models were named
-            d.pop("model")
         d["protocol"] = asdict(self.protocol)
-        # one flat record per subject (the elbow's tables keep the fingerprints they had before subjects were generic)
-        d["subjects"] = [{"label": e.label, **dict(e.values)} for e in self.subjects]
-        if d["reference"] is not None:  # tables scored before traces existed keep their fingerprints
-            for k in ("channels", "weights"):
-                if not d["reference"][k]:
-                    d["reference"].pop(k)
+        d["subjects"] = [{"label": e.label, **dict(e.values)} for e in self.subjects]  # one flat record per subject
         blob = json.dumps(d, sort_keys=True, default=repr).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
