@@ -13,10 +13,9 @@ with its own state (Heun for the elbow, MuJoCo's semi-implicit Euler for the bod
 
 The delay line is a small pytree with ``delay_init`` / ``delay_push`` / ``delay_read``, the way an
 optax transformation pairs ``init`` / ``update``: state in, state out, no hidden mutation. The
-per-channel lag (:class:`Lag`, from :func:`delay_lag`) is a constant of the run and stays out of
-the loop carry: carried, XLA treats it as loop state, which changed its fusion of the arithmetic
-around the reads and so the last float32 bit between device layouts. Every channel (array entry)
-has its own latency, read with linear interpolation
+per-channel lag (:class:`Lag`, from :func:`delay_lag`) is a constant of the run, computed before
+the loop and not carried (docs/model.md §7). Every channel (array entry) has its own latency, read
+with linear interpolation
 between the two neighbouring samples, so the output is differentiable in δ; whole-step lags are
 exact and δ = 0 is no delay at all (not one step). It serves one-stage integrators (read at
 ``"now"``: t_n − δ) and two-stage ones such as Heun's method (``"next"``: t_{n+1} − δ, where a lag
@@ -56,8 +55,7 @@ def pid_torque(error, error_integral, error_rate, kp, ki, kd, bias=0.0):
 def activation_rate(time_constant):
     """(on, 1/T) of the activation dynamics: on where the time constant T > 0, 1/T there and 0 elsewhere.
 
-    Constant over a run: the time stepping computes it once, outside the loop (computed inside, it
-    changed how XLA fused the torque arithmetic and so its last float32 bit between device layouts).
+    A constant of the run: compute it once, before the loop (docs/model.md §7).
     """
     on = time_constant > 0
     return on, jnp.where(on, 1.0 / jnp.where(on, time_constant, 1.0), 0.0)
@@ -94,9 +92,7 @@ def delay_length(max_latency: float, dt: float) -> int:
 
 class Lag(NamedTuple):
     """The constant part of a delay line: per channel, δ/Δt = whole + frac, and all that follows
-    from it. Everything here is computed once, outside the loop: recomputed inside (even the compare
-    ``whole == 0``), it made XLA fuse the step differently per device layout, so that float32 results
-    differed in the last bit between one device and a sharded run."""
+    from it; computed once, before the loop (docs/model.md §7)."""
 
     whole: Any  # (C,) int32: i0 = floor(δ/Δt), clipped to the buffer
     frac: Any  # (C,): δ/Δt − i0, in [0, 1]
