@@ -10,8 +10,8 @@ jax.config.update("jax_enable_x64", True)
 
 # The files whose tests take longest go first: pytest-xdist's `--dist loadfile` hands whole files to
 # the workers in collection order (`--no-loadscope-reorder`, pyproject.toml), and a long file left
-# for last would run alone on one worker. The order comes from the `--durations` output of full runs
-# (README, "Set-up"); a file not listed keeps its place.
+# for last would run alone on one worker. The order comes from the `--durations` list that every run
+# prints at its end (pyproject.toml); a file not listed keeps its place.
 _LONGEST_FIRST = ("test_uncertainty.py", "test_hierarchical.py", "test_body_mjx.py", "test_body_rollout.py",
                   "test_fit.py", "test_install.py", "test_population_fit_cli.py", "test_baselines.py",
                   "test_body_jerk.py", "test_body_sweep.py")
