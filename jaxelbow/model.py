@@ -20,7 +20,7 @@ from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 
 from .errors import InputError
 
-__all__ = ["Model", "ModelProtocol", "MEMBERS", "EXTREMES", "missing_members", "column_name", "get_model",
+__all__ = ["Model", "ModelProtocol", "PopulationDesign", "MEMBERS", "EXTREMES", "missing_members", "column_name", "get_model",
            "summary_columns", "summary_names", "MODELS"]
 
 
@@ -34,6 +34,29 @@ class ModelProtocol(Protocol):
     output_dt: float  # spacing of the output samples [s]
     n_outputs: int  # output samples per channel
     max_latency: float  # the longest latency the delay line holds [s]
+
+
+@runtime_checkable
+class PopulationDesign(Protocol):
+    """What a population study (:func:`jaxelbow.sweep.population.run_population`) samples and
+    summarises for a model (the elbow's: :class:`jaxelbow.elbow.population.ElbowDesign`)."""
+
+    #: (name, channel, how, scale) of each scalar output whose variance is shared out; how: min | max | final
+    outputs: tuple
+    corridor_channels: tuple  #: the channels whose predicted corridors are returned (the first: ``predicted``)
+    block: Any  #: sets per simulate call (None: all at once)
+
+    def distribution(self, opts) -> dict:
+        """The anthropometry distribution of :class:`~jaxelbow.sweep.population.PopulationOptions` ``opts``."""
+
+    def subjects(self, n: int, rng, dist) -> Any:
+        """(n, n_subject_fields) draws of the model's Subject fields."""
+
+    def controls(self, n: int, rng, opts) -> Any:
+        """(n, k) draws of the control variation (standard units of the design)."""
+
+    def params(self, condition: str, Z, protocol) -> Any:
+        """The model's Params (leading axis n) of a condition under the control draws ``Z``."""
 
 
 @runtime_checkable
@@ -93,6 +116,9 @@ class Model(Protocol):
 
     def protocol_from_table(self, src: str, table, base_dir=None) -> Any:
         """A sweep file's ``[protocol]`` table as the model's Protocol."""
+
+    # --- population studies
+    population: PopulationDesign  #: what a population study samples and summarises
 
 
 #: every member :class:`Model` requires, in its order

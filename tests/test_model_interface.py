@@ -73,6 +73,7 @@ class KneeModel:
     summaries: tuple = (("ankle_x", "ankle_x", "max", 1e3, "mm"),)
     sweep_reference_kinds: tuple = ("traces",)
     compiles_itself: bool = False
+    population: object = None  # no population design: population studies are not asked of the knee here
 
     def preset(self, condition):
         if condition not in _PRESETS:

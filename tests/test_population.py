@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from jaxelbow import InputError
-from jaxelbow.sweep.population import (PopulationOptions, first_order_shares, run_population, sample_subjects,
-                                       table1_distribution)
+from jaxelbow.elbow.population import sample_subjects, table1_distribution
+from jaxelbow.sweep.population import PopulationOptions, first_order_shares, run_population
 
 
 def test_default_distribution_is_table1():

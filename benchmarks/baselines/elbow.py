@@ -347,6 +347,7 @@ def _mjx_run(m, pl, protocol, summary):
 
     from jaxelbow.control import activation_rate, controller, delay_init, delay_lag, delay_push, delay_read
     from jaxelbow.elbow.dynamics import passive_torque
+    from jaxelbow.loop import SaveAt, run_loop
 
     blend = protocol.damping_blend
     hold, grip = pl["hold_torque"], pl["grip"]
@@ -371,17 +372,10 @@ def _mjx_run(m, pl, protocol, summary):
             d = mjx.step(m, d)
             return (d, integral + dt * d_integral, act + dt * d_act, line), grip * jnp.sin(theta[0])
 
-        def group(carry, j):
-            carry, y = step(carry, j * S)
-            for s in range(1, S):
-                carry, _ = step(carry, j * S + s)
-            return carry, y
-
         dtype = d0.qpos.dtype
         zero = jnp.zeros((1,), dtype)
         carry0 = (d0, jnp.zeros((), dtype), jnp.asarray(hold, dtype), delay_init((zero, zero), L))
-        _, y = jax.lax.scan(group, carry0, jnp.arange(n_out, dtype=jnp.int32))
-        return y
+        return run_loop(step, carry0, SaveAt(n_out, S, unroll=True))[1]  # jaxelbow's loop, MJX's step
 
     def run(p):
         y = jax.vmap(one)(p)

@@ -77,6 +77,7 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
     from .physics import device_model
     from .physics import forward as body_forward
     from .physics import step as body_step
+    from ..loop import SaveAt, run_loop
 
     dtype = jnp.zeros(()).dtype
     plant, sc, passive, model, tau_g, loads, c_imp = _setup(subject, scenario, occupant, duration, dtype)
@@ -120,7 +121,7 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
     qpos0 = jnp.asarray(plant.qpos0, dtype)
     z = jnp.zeros(len(plant.dofs), dtype)
     c0 = (qpos0, jnp.zeros(model.nv, dtype), body_forward(m, qpos0, engine=engine).kin, z, delay_init((z, z), length))
-    run = jax.jit(lambda c: jax.lax.scan(step, c, jnp.arange(n))[1])
+    run = jax.jit(lambda c: run_loop(step, c, SaveAt(n))[1])
     sites_mjx, taus = (np.asarray(x) for x in run(c0))
 
     host_loads = jax.jit(lambda sx, cv, sc_, xi, t: external_loads(loads, sx, cv, sc_, xi, t, 1.0)[0])

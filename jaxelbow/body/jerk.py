@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..errors import InputError
+from ..loop import SaveAt, run_loop
 
 __all__ = ["JerkOutputs", "JerkPlant", "jerk_plant", "simulate_jerk", "summarize_jerk"]
 
@@ -170,14 +171,9 @@ def _run_one(p, plant: JerkPlant, scenario, output_dt: float, max_latency: float
         out = (theta[0], d.site_xpos[plant.grip_site, 2] - y0, tau_a[0], tau_p[0])
         return (d, integ + dt * d_integ, act + dt * d_act, line), out  # explicit Euler for the controller's states
 
-    def group(c, j):
-        c, outs = jax.lax.scan(step, c, j * S + jnp.arange(S))
-        return c, jax.tree.map(lambda o: o[0], outs)
-
     z = jnp.zeros(1, dtype)
     c0 = (d, z, tau0 + z, delay_init((z, z), length))
-    _, outs = jax.lax.scan(group, c0, jnp.arange(n_out))
-    return outs
+    return run_loop(step, c0, SaveAt(n_out, S))[1]
 
 
 @functools.cache  # one program per plant (built once each), scenario and numerics

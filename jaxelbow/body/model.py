@@ -29,6 +29,7 @@ from ..errors import InputError
 from ..execution import DEFAULT_EXECUTION, Execution
 from .anthropometry import DEFAULT_BODY_SUBJECT, BodySubject
 from .controller import BODY_CONDITIONS, BODY_PARAM_UNITS, GROUPS, BodyParams, body_preset
+from .population import BodyDesign
 from .rollout import BodyProtocol
 
 __all__ = ["BodyModel", "BODY", "BODY_CHANNELS", "BODY_BOUNDS"]
@@ -144,6 +145,8 @@ class BodyModel:
     #: simulate_channels runs a rollout jitted per protocol and batch shape (jaxelbow.body.rollout):
     #: callers need not wrap it in jit (sweeps call it as it is, sharing the compilation)
     compiles_itself: bool = True
+    #: population studies: occupants and control variation per joint group (jaxelbow.body.population)
+    population: BodyDesign = field(default_factory=BodyDesign)
 
     def validate_subject(self, subject) -> None:
         from .anthropometry import validate_body_subject

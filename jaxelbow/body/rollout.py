@@ -36,6 +36,7 @@ import numpy as np
 
 from ..control import controller, delay_init, delay_lag, delay_length, delay_push, delay_read
 from ..errors import InputError
+from ..loop import SaveAt, run_loop
 from .controller import GROUPS, BodyParams, dof_group_index
 
 __all__ = ["BodyProtocol", "BodyOutputs", "SAVE", "STICK_SITES", "CHANNEL_SITES", "ONSET_THRESHOLD_N_M", "simulate", "summarize", "plant_for"]
@@ -382,11 +383,6 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
         integ = c.integ + dt * jnp.where(settling, e_joint, d_integ)  # explicit Euler for the controller's state
         return c._replace(qpos=qpos, qvel=qvel, kin=kin, integ=integ, line=line, p0=p0), out
 
-    @jax.checkpoint  # reverse-mode AD stores one carry per output sample and recomputes the steps
-    def group(c, j):  # S steps; the outputs at the group's first step (the state at its time)
-        c, outs = jax.lax.scan(step, c, j * S + jnp.arange(S))
-        return c, jax.tree.map(lambda o: o[0], outs)
-
     zeros = jnp.zeros(n_dof, dtype)
     c0 = _Carry(qpos0, qvel0, kin0, zeros, delay_init((zeros, zeros), length), jnp.asarray(plant.qpos0[7:], dtype),
                 kin0.xmat[head_b], kin0.xmat[thorax_b], tau_g, kin0.site_xpos[sites])
@@ -395,10 +391,12 @@ def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passi
     # axes stop changing (tracing took several times longer)
     tie = sum(0.0 * jnp.where(jnp.isfinite(x), x, 0.0) for x in (jnp.asarray(x, dtype) for x in params))
     c0 = jax.tree.map(lambda x: x + tie.astype(x.dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, c0)
-    n_groups = n_settle // S + protocol.n_outputs
-    _, outs = jax.lax.scan(group, c0, jnp.arange(n_groups))
-    if not protocol.keep_settling:
-        outs = jax.tree.map(lambda o: o[n_settle // S:], outs)  # the record, from t = 0
+    # the settling phase runs first, its samples kept only with keep_settling; reverse mode stores
+    # one carry per output sample and recomputes the steps between
+    settle = n_settle // S
+    kept = settle if protocol.keep_settling else 0
+    save = SaveAt(protocol.n_outputs + kept, S, skip=settle - kept, checkpoint="sample")
+    _, outs = run_loop(step, c0, save)
     j211 = jnp.asarray([1.0, -1.0, -1.0], dtype)  # model (x fwd, y left, z up) -> J211 (x fwd, y right, z down)
     if stick:
         pts, head, torso, qs, tau, sp, belt = outs

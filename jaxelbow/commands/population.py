@@ -314,7 +314,7 @@ def _fit_table(h, synthetic: bool) -> str:
 
 
 def _run_body(args, out) -> int:
-    """``population --model body``: the whole-body pipeline of jaxelbow.sweep.population (BodyDesign)."""
+    """``population --model body``: the whole-body design (jaxelbow.body.population) through jaxelbow.sweep.population."""
     from ..body.rollout import BodyProtocol
     from ..sweep.population import PopulationOptions, plot_body_population, run_population, write_body_corridors
 
@@ -367,17 +367,18 @@ def _body_references(path, conditions, protocol) -> dict:
     """``{condition: Reference}`` of body test traces (docs/formats.md) on the population's channels."""
     from ..body.data import read_body_traces
     from ..reference import reference_from_traces
-    from ..sweep.population import BodyDesign
+    from ..model import get_model
 
+    channels = get_model("body").population.corridor_channels
     traces = read_body_traces(path)
     refs = {}
     for c in conditions:
         if c not in traces:
             raise InputError(f"--reference {path}: no traces for condition {c!r} (has {', '.join(traces)})")
-        have = {ch: traces[c][ch] for ch in BodyDesign.corridor_channels if ch in traces[c]}
+        have = {ch: traces[c][ch] for ch in channels if ch in traces[c]}
         if not have:
             raise InputError(f"--reference {path}: {c} has none of the population's channels "
-                             f"({', '.join(BodyDesign.corridor_channels)}); it has {', '.join(traces[c])}")
+                             f"({', '.join(channels)}); it has {', '.join(traces[c])}")
         refs[c] = reference_from_traces(c, have, protocol, source=str(path))
     return refs
 

@@ -12,6 +12,7 @@ from typing import Mapping
 from ..execution import DEFAULT_EXECUTION, Execution
 from .anthropometry import AVERAGE_SUBJECT, Subject
 from .params import PARAM_UNITS, ElbowParams, validate_params
+from .population import ElbowDesign
 from .presets import BOUNDS, CONDITIONS, preset
 from .protocol import Protocol
 
@@ -70,6 +71,8 @@ class ElbowModel:
     sweep_reference_kinds: tuple = ("corridors", "dataset")
     #: simulate_channels is traced inside the caller's jit (sweeps wrap it in their own)
     compiles_itself: bool = False
+    #: population studies: subjects and control variation (jaxelbow.elbow.population)
+    population: ElbowDesign = field(default_factory=ElbowDesign)
 
     def validate_subject(self, subject) -> None:
         from .anthropometry import validate_subject

@@ -23,7 +23,6 @@ checkpointing blocks of output samples (about 2·sqrt(n_outputs) carries are kep
 
 from __future__ import annotations
 
-import math
 from functools import partial
 from typing import NamedTuple
 
@@ -35,6 +34,7 @@ from ..control import DelayLine, delay_init, delay_lag, delay_push, delay_read
 from ..errors import InputError
 from ..execution import DEFAULT_EXECUTION, Execution, chunk_cap, is_concrete, map_chunks, sort_batch, spread_over_threads
 from ..integrate import heun_step
+from ..loop import SaveAt, run_loop
 from .anthropometry import AVERAGE_SUBJECT, Subject, validate_subject
 from .dynamics import ElbowState, activation_rate, build_plant, rhs
 from .params import ElbowParams, validate_params
@@ -79,15 +79,6 @@ def output_times(protocol: Protocol, dtype=None) -> jnp.ndarray:
     return jnp.arange(protocol.n_outputs, dtype=dtype) * jnp.asarray(protocol.output_dt, dtype)
 
 
-def _block_length(n: int) -> int:
-    """A divisor of n near sqrt(n) (checkpoint blocks without padding); n itself if n is prime-ish."""
-    best = n
-    for d in range(1, int(math.isqrt(n)) + 1):
-        if n % d == 0 and d + n // d < best + n // best:
-            best = d
-    return best if best > 1 else n
-
-
 def _rollout(p: ElbowParams, subject: Subject, protocol: Protocol) -> dict:
     """One chunk: every leaf has shape (B,). Returns time-major (n_outputs, B) outputs."""
     plant = build_plant(subject, protocol)
@@ -107,25 +98,14 @@ def _rollout(p: ElbowParams, subject: Subject, protocol: Protocol) -> dict:
                                                lambda xp: delay_read(taps, lag, "next", (xp.angle, xp.angular_velocity)))
         return Carry(x1, line), (x.angle, x.angular_velocity, hand_y, tau_a, tau_p)
 
-    def output_group(carry, j):
-        carry, out = substep(carry, j * S)
-        for s in range(1, S):
-            carry, _ = substep(carry, j * S + s)
-        return carry, out
-
-    n_out = protocol.n_outputs
-    nb = _block_length(n_out)
-
-    @jax.checkpoint
-    def block(carry, b):
-        return jax.lax.scan(output_group, carry, b * nb + jnp.arange(nb, dtype=jnp.int32))
-
     zeros = jnp.zeros(p.k.shape, dtype)
     state0 = ElbowState(zeros, zeros, zeros, zeros + plant.hold_torque)
     carry0 = Carry(state0, delay_init((zeros, zeros), protocol.buffer_length))
-    _, outs = jax.lax.scan(block, carry0, jnp.arange(n_out // nb, dtype=jnp.int32))
+    # the Heun substeps written out; reverse mode stores one carry per block of about √n samples
+    save = SaveAt(protocol.n_outputs, S, checkpoint="blocks", unroll=True)
+    _, outs = run_loop(substep, carry0, save)
     names = ("angle", "angular_velocity", "hand_y", "active_torque", "passive_torque")
-    return {k: o.reshape(n_out, -1) for k, o in zip(names, outs)}  # (blocks, nb, B) -> (n_out, B)
+    return dict(zip(names, outs))  # (n_out, B) each
 
 
 def _reduce(outs: dict, times, save: str) -> dict:

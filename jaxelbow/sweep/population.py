@@ -1,22 +1,15 @@
 """Population studies: sampled subjects x control-parameter distributions -> predicted corridors and
 the share of the response variance due to anthropometry vs control (issue item 4).
 
-Subjects (choice, stated): stature H ~ Normal(mean, SD) and forearm+hand mass m_fh ~ Normal(mean,
-SD), independent, both truncated to the plausible ranges of ``validate_subject``; the default mean
-and SD are the sample statistics (n − 1) of ``data/subjects.csv``: 172 ± 5.1 cm, 1.714 ± 0.118 kg (Table 1
-prints 4.6 cm and 0.11 kg, the n-denominator SDs of the same five subjects).
-m_fh is sampled directly rather than via ``subject_from_body_mass`` (0.0223 · body mass), because
-Table 1 gives m_fh itself (GEBOD) and 0.0223 · 72.8 kg = 1.62 kg would not reproduce its mean.
-H and m_fh are drawn independently: five subjects cannot estimate their correlation.
-
-Control parameters, per condition around its preset (docs/model.md §5): kp, ki, c_ext multiplied by
-independent log-normal factors exp(N(0, cv)); latency = preset + N(0, latency_sd) clipped at 0;
-the others stay at the preset.
+What is sampled, how it becomes parameters and what is summarised is the model's own
+``population`` design (:mod:`jaxelbow.elbow.population`, :mod:`jaxelbow.body.population`): its
+``distribution``, ``subjects``, ``controls`` and ``params``, its scalar ``outputs`` and its
+``corridor_channels``. This module runs any design through one pipeline.
 
 Variance shares: first-order Sobol indices of two groups of inputs, anthropometry X = (H, m_fh)
 and control Z, by pick-freeze with three runs of N (so 3 N simulations per condition). Draw two
 independent samples A = (X_A, Z_A) and B = (X_B, Z_B); AB = (X_B, Z_A). With f the scalar output
-(peak hand drop, final displacement) and V the pooled variance of f(A) and f(B):
+(the elbow's peak hand drop, say) and V the pooled variance of f(A) and f(B):
 
     S_anthropometry = V[E[f|X]] / V ≈ mean((f(B) − m) · (f(AB) − f(A))) / V    (Saltelli et al. 2010,
                                                             centred by the pooled mean m)
@@ -24,15 +17,6 @@ independent samples A = (X_A, Z_A) and B = (X_B, Z_B); AB = (X_B, Z_A). With f t
 
 1 − S_a − S_c is the interaction share (clipped estimates may be slightly negative at small N).
 Predicted corridors: mean ± 1 and ± 2 SD over the f(A) population, per time sample.
-
-**The whole body** (``model="body"``, :class:`BodyDesign`), the same pipeline: anthropometry X =
-(stature, body mass, sex), stature and body mass Normal and independent, truncated to the body's
-plausible ranges (1.40–2.10 m, 35–150 kg), by default Table 1's stature and weight (sample SDs of
-``data/subjects.csv``: the study's five men), sex female with probability ``female_share`` (default
-0: the study's subjects were men); control Z per joint group, independent: kp and ki × exp(N(0, cv))
-each, latency + N(0, latency_sd) clipped to [0, max_latency], and the passive damping scale ×
-exp(N(0, cv)). Outputs: peak forward head and T1 excursion [mm] and peak forward head flexion [deg];
-predicted corridors of head_x, t1_x and head_pitch.
 """
 
 from __future__ import annotations
@@ -43,10 +27,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["PopulationOptions", "table1_distribution", "sample_subjects", "sample_controls", "first_order_shares",
-           "run_population", "plot_body_population", "write_body_corridors", "DESIGNS", "ElbowDesign", "BodyDesign"]
-
-_VARIED = ("kp", "ki", "c_ext")
+__all__ = ["PopulationOptions", "first_order_shares", "run_population", "plot_population", "plot_body_population",
+           "write_body_corridors"]
 
 
 @dataclass(frozen=True)
@@ -79,53 +61,6 @@ class PopulationOptions:
                 raise InputError(f"{name}={v!r} must be (mean > 0, SD >= 0)")
 
 
-def table1_distribution(path=None) -> dict:
-    """Mean and sample SD (n − 1) of stature [m], m_fh [kg] and body weight [kg] over the subjects file."""
-    from .._io import finite_number, read_csv_table
-    from ..elbow.anthropometry import load_subjects
-    from ..resources import subjects_csv
-
-    subs = load_subjects(path)
-    h = np.array([s.height_m for s in subs.values()])
-    m = np.array([s.forearm_hand_kg for s in subs.values()])
-    path = path or subjects_csv()
-    header, rows = read_csv_table(path, ("weight_kg",), empty="no subjects")
-    col = header.index("weight_kg")
-    w = np.array([finite_number(f"{path}:{n}", "weight_kg", cells[col]) for n, cells in rows])
-    return {"height_m": (float(h.mean()), float(h.std(ddof=1))),
-            "forearm_hand_kg": (float(m.mean()), float(m.std(ddof=1))),
-            "body_mass_kg": (float(w.mean()), float(w.std(ddof=1)))}
-
-
-def _truncnorm(rng, mean, sd, lo, hi, n):
-    from scipy.stats import truncnorm
-
-    if sd == 0:
-        return np.full(n, float(mean))
-    return truncnorm.rvs((lo - mean) / sd, (hi - mean) / sd, loc=mean, scale=sd, size=n, random_state=rng)
-
-
-def sample_subjects(n: int, rng, height, mass) -> np.ndarray:
-    """(n, 2): stature [m] ~ N(*height), m_fh [kg] ~ N(*mass), truncated (module docstring)."""
-    return np.column_stack([_truncnorm(rng, *height, 0.5, 2.5, n), _truncnorm(rng, *mass, 0.1, 10.0, n)])
-
-
-def sample_controls(n: int, rng, cv: float, latency_sd: float) -> np.ndarray:
-    """(n, 4): log-factors of kp, ki, c_ext and the latency offset [s]."""
-    return np.column_stack([rng.normal(0.0, cv, (n, 3)), rng.normal(0.0, latency_sd, n)])
-
-
-def _params(condition, controls):
-    from ..elbow.model import ELBOW
-
-    p = ELBOW.preset(condition)
-    leaves = {f: np.full(len(controls), float(getattr(p, f))) for f in ELBOW.param_names}
-    for j, f in enumerate(_VARIED):
-        leaves[f] = leaves[f] * np.exp(controls[:, j])
-    leaves["latency"] = np.clip(leaves["latency"] + controls[:, 3], 0.0, None)
-    return ELBOW.Params(**{k: v.astype(np.float32) for k, v in leaves.items()})
-
-
 def first_order_shares(fA, fB, fAB) -> tuple[float, float]:
     """First-order indices of anthropometry (X) and control (Z) from three runs (pick-freeze).
 
@@ -143,108 +78,28 @@ def first_order_shares(fA, fB, fAB) -> tuple[float, float]:
     return s_x, s_z
 
 
-class ElbowDesign:
-    """The elbow's population (module docstring): what is sampled, how it becomes parameters, what is
-    summarised."""
-
-    model_name = "elbow"
-    #: (name, channel, how) of each scalar output whose variance is shared out; how: min | max | final
-    outputs = (("peak_mm", "hand_y", "min", 1e3), ("final_mm", "hand_y", "final", 1e3))
-    corridor_channels = ("hand_y",)
-    block = None  #: sets per simulate call (None: all 3 N at once)
-
-    def distribution(self, opts: PopulationOptions) -> dict:
-        dist = table1_distribution()
-        height = opts.height_m or dist["height_m"]
-        if opts.body_mass_kg is not None:  # m_fh = 0.0223 · body mass: a normal body mass gives a normal m_fh
-            from ..elbow.anthropometry import FOREARM_HAND_PER_BODY_MASS as fh
-
-            mass = (fh * opts.body_mass_kg[0], fh * opts.body_mass_kg[1])
-        else:
-            mass = opts.forearm_hand_kg or dist["forearm_hand_kg"]
-        return {"height_m": height, "forearm_hand_kg": mass, "body_mass_kg": opts.body_mass_kg}
-
-    def subjects(self, n, rng, dist) -> np.ndarray:
-        return sample_subjects(n, rng, dist["height_m"], dist["forearm_hand_kg"])
-
-    def controls(self, n, rng, opts) -> np.ndarray:
-        return sample_controls(n, rng, opts.cv, opts.latency_sd)
-
-    def params(self, condition, Z, protocol):
-        return _params(condition, Z)
-
-
-class BodyDesign:
-    """The whole body's population (module docstring)."""
-
-    model_name = "body"
-    outputs = (("head_x_peak_mm", "head_x", "max", 1e3), ("t1_x_peak_mm", "t1_x", "max", 1e3),
-               ("head_pitch_peak_deg", "head_pitch", "max", 180 / np.pi))
-    corridor_channels = ("head_x", "t1_x", "head_pitch")
-    block = 128
-
-    def distribution(self, opts: PopulationOptions) -> dict:
-        if opts.forearm_hand_kg is not None:
-            raise InputError("the body population samples body mass (body_mass_kg), not the forearm+hand mass")
-        dist = table1_distribution()
-        return {"height_m": opts.height_m or dist["height_m"], "body_mass_kg": opts.body_mass_kg or dist["body_mass_kg"],
-                "female_share": opts.female_share}
-
-    def subjects(self, n, rng, dist) -> np.ndarray:
-        from ..body.anthropometry import _HEIGHT_RANGE_M, _MASS_RANGE_KG
-
-        return np.column_stack([_truncnorm(rng, *dist["height_m"], *_HEIGHT_RANGE_M, n),
-                                _truncnorm(rng, *dist["body_mass_kg"], *_MASS_RANGE_KG, n),
-                                (rng.random(n) < dist["female_share"]).astype(float)])
-
-    def controls(self, n, rng, opts) -> np.ndarray:
-        """(n, 3 G + 1): log-factors of kp and ki per group, the damping scale's, latency offsets per group."""
-        from ..body.controller import GROUPS
-
-        g = len(GROUPS)
-        return np.column_stack([rng.normal(0.0, opts.cv, (n, 2 * g + 1)), rng.normal(0.0, opts.latency_sd, (n, g))])
-
-    def params(self, condition, Z, protocol):
-        from ..body.controller import GROUPS
-        from ..body.model import BODY
-
-        p = BODY.preset(condition)
-        g = len(GROUPS)
-        leaves = {f: np.full(len(Z), float(getattr(p, f))) for f in BODY.param_names}
-        for j, grp in enumerate(GROUPS):
-            leaves[f"kp_{grp}"] = leaves[f"kp_{grp}"] * np.exp(Z[:, j])
-            leaves[f"ki_{grp}"] = leaves[f"ki_{grp}"] * np.exp(Z[:, g + j])
-            leaves[f"latency_{grp}"] = np.clip(leaves[f"latency_{grp}"] + Z[:, 2 * g + 1 + j], 0.0, protocol.max_latency)
-        leaves["damping_scale"] = leaves["damping_scale"] * np.exp(Z[:, 2 * g])
-        return BODY.Params(**{k: v.astype(np.float32) for k, v in leaves.items()})
-
-
-DESIGNS = {"elbow": ElbowDesign(), "body": BodyDesign()}
-
-
 def _scalar(y, how, scale):
     return {"min": y.min(1), "max": y.max(1), "final": y[:, -1]}[how] * scale
 
 
 def run_population(conditions, opts: PopulationOptions = PopulationOptions(), references: dict | None = None,
-                   protocol=None, *, model: str = "elbow", progress: bool = False) -> dict:
-    """Simulate the population of ``model`` ("elbow", "body") for each condition (float32); returns
-    per condition the predicted corridors ({channel: Corridor}, SI; the elbow's also as
-    ``predicted``), the scalar outputs of population A and their variance shares; scores the
-    predicted mean against the test ``references`` ({condition: Reference}, in their corridor
-    bands) with exact CORA when given (the elbow only)."""
+                   protocol=None, *, model="elbow", progress: bool = False) -> dict:
+    """Simulate the population of ``model`` (a :class:`jaxelbow.model.Model` or a registered name:
+    "elbow", "body") by its ``population`` design for each condition (float32); returns per
+    condition the predicted corridors ({channel: Corridor}, SI; the design's first corridor channel
+    also as ``predicted``), the scalar outputs of population A and their variance shares; scores the
+    predicted mean against the test ``references`` ({condition: Reference}) with exact CORA when given."""
     import jax
 
     from ..metrics import Corridor
     from ..model import get_model
 
-    if model not in DESIGNS:
-        raise InputError(f"unknown population model {model!r}; valid: {', '.join(DESIGNS)}")
-    design, m = DESIGNS[model], get_model(model)
+    m = get_model(model) if isinstance(model, str) else model
+    design = m.population
     for cond, ref in (references or {}).items():
         missing = [ch for ch in ref.channel_names if ch not in design.corridor_channels]
         if missing:
-            raise InputError(f"the reference of {cond} has channel {missing[0]!r}, which the {model} population does "
+            raise InputError(f"the reference of {cond} has channel {missing[0]!r}, which the {m.name} population does "
                              f"not predict ({', '.join(design.corridor_channels)})")
     protocol = protocol or m.default_protocol
     dist = design.distribution(opts)
@@ -255,7 +110,7 @@ def run_population(conditions, opts: PopulationOptions = PopulationOptions(), re
                "conditions": {}}
     from .._io import progress as _progress
 
-    bar = _progress(total=len(conditions) * 3 * n, unit="run", desc=f"{model} population", enabled=progress)
+    bar = _progress(total=len(conditions) * 3 * n, unit="run", desc=f"{m.name} population", enabled=progress)
     try:
         for ci, cond in enumerate(conditions):
             rng = np.random.default_rng([opts.seed, ci])
@@ -291,9 +146,8 @@ def run_population(conditions, opts: PopulationOptions = PopulationOptions(), re
                 shares[name] = {"anthropometry": s_a, "control": s_c, "interaction": 1 - s_a - s_c,
                                 "sd": float(np.std(fA, ddof=1))}
                 values[name] = fA
-            entry = {"corridors": predicted, "shares": shares, **values}
-            if model == "elbow":
-                entry["predicted"] = predicted["hand_y"]
+            entry = {"corridors": predicted, "shares": shares, **values,
+                     "predicted": predicted[design.corridor_channels[0]]}
             if references is not None:
                 entry["cora_vs_test"] = _score(references[cond], predicted)
             results["conditions"][cond] = entry
@@ -390,7 +244,7 @@ def plot_body_population(path, results: dict, *, scenario: str = "", references:
     from .._io import atomic_path
 
     conds = list(results["conditions"])
-    chans = list(BodyDesign.corridor_channels)
+    chans = list(results["conditions"][conds[0]]["corridors"])
     fig, axes = plt.subplots(len(conds), len(chans), figsize=(4.6 * len(chans), 3.3 * len(conds)), squeeze=False,
                              sharex=True, constrained_layout=True)
     for r, cond in enumerate(conds):
