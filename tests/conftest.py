@@ -14,7 +14,7 @@ jax.config.update("jax_enable_x64", True)
 # prints at its end (pyproject.toml); a file not listed keeps its place.
 _LONGEST_FIRST = ("test_uncertainty.py", "test_hierarchical.py", "test_body_mjx.py", "test_body_rollout.py",
                   "test_fit.py", "test_install.py", "test_population_fit_cli.py", "test_baselines.py",
-                  "test_body_jerk.py", "test_body_sweep.py")
+                  "test_body_jerk.py", "test_body_sweep.py", "test_body_fit.py")
 
 
 def pytest_collection_modifyitems(session, config, items):

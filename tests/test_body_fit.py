@@ -91,6 +91,7 @@ def test_trace_file_errors(tmp_path, text, match):
     (["--duration-s", "0.01"], "--duration-s 0.01"),
     (["--data", "missing.csv"], "missing.csv"),
     (["--wpd-mapping", "m.csv"], "--wpd-mapping needs --data"),
+    (["--bootstrap", "8"], "one subject): there is nothing to resample"),
 ])
 def test_fit_command_bad_input_is_one_line(argv, needle, tmp_path, capsys):
     from jaxelbow.cli import main
@@ -141,3 +142,36 @@ def test_webplotdigitizer_body_traces(tmp_path):
     export.write_text("head fwd,,head flex,\nX,Y,X,Y\n0,0,0,0\nnan,40,150,5\n100,10,300,20\n")
     with pytest.raises(InputError, match="non-finite"):  # one line, not an IndexError
         read_body_webplotdigitizer(export, mapping)
+
+
+def test_laplace_intervals_of_a_body_fit_cover_the_generating_values():
+    """The shared Laplace machinery on the whole body: SYNTHETIC traces of two channels (made by the
+    model at the demonstration's generating values, with noise), the fit's result placed 5 % off the
+    truth; the MAP search converges and each 95 % interval covers its generating value, with one noise
+    SD per condition and channel, near the noise that made the traces."""
+    from jaxelbow.body.data import SYNTHETIC_NOISE, CHANNEL_UNITS, synthetic_body_traces
+    from jaxelbow.commands.body import SYNTHETIC_TRUTH, vehicle_scenario
+    from jaxelbow.fit.optimize import FitResult
+    from jaxelbow.fit.uncertainty import laplace, samples_from_traces
+    from jaxelbow.structure import free_structure
+
+    protocol = BodyProtocol(scenario=vehicle_scenario("braking", 0.5, 1.0))
+    cond, channels = "relaxed_unaware", ("head_x", "head_pitch")
+    truth = {cond: BODY.preset(cond)._replace(**SYNTHETIC_TRUTH)}
+    traces = synthetic_body_traces(truth, protocol, channels=channels)
+    refs = {cond: reference_from_traces(cond, traces[cond], protocol, source="SYNTHETIC")}
+    st = free_structure(BODY, (cond,), tuple(SYNTHETIC_TRUTH))
+    off = st.values({f"{k}[{cond}]": 1.05 * v for k, v in SYNTHETIC_TRUTH.items()})
+    result = FitResult(st, off, {}, {}, "mean", 1, 0, 0, 0.0, 0, bounds={q.name: q.bounds for q in st.free_quantities})
+    samples = samples_from_traces(traces, refs, source="SYNTHETIC")
+    assert set(samples.data) == {f"{cond}/{ch}" for ch in channels} and samples.keys_of(cond) == list(samples.data)
+    u = laplace(result, samples, protocol=protocol, profile_points=0)
+    assert u.map_converged, u.warnings
+    for k, v in SYNTHETIC_TRUTH.items():
+        lo, hi = u.intervals[f"{k}[{cond}]"]
+        assert lo <= v <= hi, (k, v, lo, hi)
+    assert set(u.noise_sd) == set(samples.data)
+    for ch in channels:
+        assert 0.5 < u.noise_sd[f"{cond}/{ch}"] / SYNTHETIC_NOISE[CHANNEL_UNITS[ch]] < 2.0
+    with pytest.raises(InputError, match="at least 2 subjects"):
+        laplace(result, samples, protocol=protocol, bootstrap=4)

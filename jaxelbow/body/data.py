@@ -161,6 +161,7 @@ def synthetic_body_traces(params_by_condition, protocol, subject=None, *, channe
 
     P = BodyParams(*(jnp.asarray([float(getattr(params_by_condition[c], f)) for c in conds]) for f in BodyParams._fields))
     BODY.validate(P, protocol)
+    subject = BODY.default_subject if subject is None else subject  # None: the reference occupant
     y = {k: np.asarray(v) for k, v in BODY.simulate_channels(P, subject, protocol).items()}
     t_sim = np.asarray(protocol.times())
     t = np.arange(0.0, t_sim[-1] + 1e-9, 1.0 / rate_hz)

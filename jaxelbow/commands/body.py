@@ -72,7 +72,9 @@ def _register_fit(sub) -> None:
         description="Fit body parameters to test traces of head x, T1 x and head pitch (or the channels "
         "given) by gradient ascent on the surrogate CORA through the differentiable simulation. Without --data, the "
         "data are SYNTHETIC: the model's own response to known parameters (printed beside the fit), "
-        "sampled at 30 frames/s with noise.")
+        "sampled at 30 frames/s with noise. Every fit also reports the most probable values (MAP) and 95 %% "
+        "Laplace intervals of a Gaussian likelihood of the raw samples, one noise SD per condition and "
+        "channel (docs/fitting.md).")
     f.add_argument("--data", metavar="CSV", help="test traces: columns condition,channel,unit,time_s,value "
                    "(docs/formats.md), or a WebPlotDigitizer export with --wpd-mapping; default: a synthetic demonstration")
     f.add_argument("--wpd-mapping", metavar="CSV", help="--data is a WebPlotDigitizer 'export all datasets' CSV; this "
@@ -97,6 +99,9 @@ def _register_fit(sub) -> None:
     f.add_argument("--steps", type=int, default=30, help="most gradient steps (default 30)")
     f.add_argument("--learning-rate", type=float, default=0.1, help="Adam step in the bounded coordinate (default 0.1)")
     f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="subject bootstrap of the intervals (needs test data of several subjects; body test traces "
+                   "hold one trace per channel, so it is refused for them)")
     f.add_argument("--out", metavar="DIR", help="output folder (default body_fit_results): fit.json, fit.png, "
                    "and for synthetic data the traces used (synthetic_traces.csv)")
     f.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -146,6 +151,9 @@ def run_fit(args) -> int:
             raise InputError(f"--{opt} {getattr(args, opt)!r} must be >= 1")
     if args.seed < 0:
         raise InputError(f"--seed {args.seed!r} must be >= 0")
+    if args.bootstrap:  # before any work: body test traces are one trace per condition and channel
+        raise InputError(f"--bootstrap {args.bootstrap}: a subject bootstrap resamples subjects, and body test traces "
+                         "hold one trace per condition and channel (one subject): there is nothing to resample")
     import math
 
     if not (math.isfinite(args.learning_rate) and args.learning_rate > 0):
@@ -188,6 +196,11 @@ def run_fit(args) -> int:
     result = fit(refs, structure, subject=subject, protocol=protocol, starts=args.starts, seed=args.seed,
                  max_steps=args.steps, learning_rate=args.learning_rate,
                  progress=not args.no_progress and sys.stderr.isatty())
+    from ..fit.report import json_safe
+    from ..fit.uncertainty import laplace, samples_from_traces
+
+    # intervals from the raw samples: the shared Laplace machinery, one noise SD per condition and channel
+    unc = laplace(result, samples_from_traces(traces, refs, source=source), subject=subject, protocol=protocol)
     payload = {
         "model": "body", "synthetic": truth is not None, "data": source, "conditions": conditions,
         "channels": channels, "weights": {ch.name: ch.weight for ch in refs[conditions[0]].channels},
@@ -195,8 +208,9 @@ def run_fit(args) -> int:
         "settle_s": args.settle_s, "record_start_s": protocol.t_start,
         "subject": {"height_m": args.height_m, "body_mass_kg": args.body_mass_kg, "sex": args.sex},
         "free": {q.name: {"value": result.values[q.name], "unit": q.unit, "bounds": list(result.bounds[q.name]),
-                          "start": q.paper,
-                          **({"truth": float(getattr(truth[q.conditions[0]], q.name.split("[")[0]))} if truth else {})}
+                          "start": q.paper, "map": unc.map_values[q.name], "interval": list(unc.intervals[q.name]),
+                          "undetermined": q.name in unc.undetermined,
+                          **({"truth": float(getattr(truth[q.conditions[0]], q.param))} if truth else {})}
                  for q in structure.free_quantities},
         "scores": {c: {"cora": {k: float(v) for k, v in result.scores[c]["cora"]._asdict().items()},
                        "iso18571": {**{k: float(v) for k, v in result.scores[c]["iso18571"]._asdict().items()},
@@ -205,8 +219,10 @@ def run_fit(args) -> int:
     }
     from ..fit.report import at_bound, fit_warnings
 
-    payload["warnings"] = fit_warnings(result)
+    payload["warnings"] = fit_warnings(result) + list(unc.warnings)
     payload["at_bound"] = at_bound(result)
+    payload["uncertainty"] = json_safe({k: v for k, v in unc.to_dict().items() if k != "profiles"})
+    payload["uncertainty"]["profiles"] = json_safe(unc.profiles)
     for w in payload["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
     # outputs last, the figure first and fit.json at the end: a failure leaves no result that looks complete
@@ -224,12 +240,18 @@ def run_fit(args) -> int:
         json.dump(payload, sys.stdout, indent=2)
         sys.stdout.write("\n")
         return 0
-    head = f"{'parameter':<28} {'fitted':>10} {'start':>10}" + (f" {'truth':>10}" if truth else "") + "  unit"
+    head = (f"{'parameter':<28} {'CORA fit':>10} {'MAP':>10} {'95 % interval':>24} {'start':>10}"
+            + (f" {'truth':>10}" if truth else "") + "  unit")
     print(head)
     for name, q in payload["free"].items():
         edge = payload["at_bound"].get(name)
-        print(f"{name:<28} {q['value']:10.4g} {q['start']:10.4g}" + (f" {q['truth']:10.4g}" if truth else "")
-              + f"  {q['unit']}" + (f"  (at the {edge} bound)" if edge else ""))
+        iv = f"[{q['interval'][0]:.4g}, {q['interval'][1]:.4g}]"
+        notes = [f"at the {edge} bound"] if edge else []
+        notes += ["not determined"] if q["undetermined"] else []
+        print(f"{name:<28} {q['value']:10.4g} {q['map']:10.4g} {iv:>24} {q['start']:10.4g}"
+              + (f" {q['truth']:10.4g}" if truth else "") + f"  {q['unit']}" + (f"  ({'; '.join(notes)})" if notes else ""))
+    print(f"95 % Laplace intervals at the MAP of a Gaussian likelihood of the raw samples (noise SD per condition and "
+          f"channel: {', '.join(f'{k} {v:.3g}' for k, v in unc.noise_sd.items())} SI)")
     for c, sc_ in payload["scores"].items():
         print(f"{c}: exact CORA {sc_['cora']['total']:.4f}, ISO/TS 18571 {sc_['iso18571']['overall']:.4f}"
               + (" (against SYNTHETIC data made by this model: not comparable with scores against people)"

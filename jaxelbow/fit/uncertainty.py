@@ -7,8 +7,10 @@ so the intervals come from a stated statistical model of the raw test samples:
 * **Likelihood.** Every recorded sample of every trial inside a condition's scoring window
   (the video frames as digitised, not the 1 ms grid, which would count each frame ~33 times)
   is the simulated response, linearly interpolated at the sample's time, plus independent
-  Gaussian noise with one standard deviation σ_c per condition. σ_c is estimated (profiled:
-  σ_c² = RSS_c / N_c), so −log L = Σ_c N_c/2 · log(RSS_c / N_c) + const.
+  Gaussian noise with one standard deviation σ_c per condition and channel (a *segment* of the
+  samples: the elbow has one channel, so one per condition; the body one per condition and
+  channel, whose units differ). σ_c is estimated (profiled: σ_c² = RSS_c / N_c), so
+  −log L = Σ_c N_c/2 · log(RSS_c / N_c) + const over the segments.
 * **Prior.** Uniform on each free quantity's bound box in the coordinates the fit searches
   (log scale for a positive lower bound, linear for a lower bound of 0): in the unconstrained
   coordinate u of :mod:`.transforms` that is the logistic density σ(u)(1 − σ(u)).
@@ -49,7 +51,8 @@ from ..errors import InputError
 from .optimize import FitResult, _inset
 from .transforms import to_bounded, to_unconstrained
 
-__all__ = ["Samples", "samples_from_responses", "laplace", "predictive_nll", "Uncertainty", "LEVEL", "CORRELATED"]
+__all__ = ["Samples", "samples_from_responses", "samples_from_traces", "laplace", "predictive_nll", "Uncertainty", "LEVEL",
+           "CORRELATED"]
 
 LEVEL = 0.95
 #: |posterior correlation| above which a pair is treated as one combination
@@ -64,10 +67,23 @@ MAX_BOOTSTRAP = 2000
 
 @dataclass(frozen=True)
 class Samples:
-    """Raw test samples per condition: {condition: (channel, time [s], value [SI], trace, subject)}."""
+    """Raw test samples by segment: {segment: (channel, time [s], value [SI], trace, subject)}.
+
+    A segment is the samples of one channel in one condition (one noise SD each, module docstring).
+    Its key is the condition itself where the condition has one channel (the elbow), else
+    ``"condition/channel"``; ``conditions`` maps such keys to their condition (absent: the key is the
+    condition)."""
 
     data: Mapping[str, tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
     source: str = "<memory>"
+    conditions: Mapping[str, str] = field(default_factory=dict)
+
+    def condition_of(self, key: str) -> str:
+        return self.conditions.get(key, key)
+
+    def keys_of(self, condition: str) -> list[str]:
+        """The segments of ``condition``, in their order."""
+        return [k for k in self.data if self.condition_of(k) == condition]
 
 
 def samples_from_responses(responses, references: Mapping, *, channel: str = "hand_y") -> Samples:
@@ -89,6 +105,30 @@ def samples_from_responses(responses, references: Mapping, *, channel: str = "ha
     return Samples(out, str(responses.source))
 
 
+def samples_from_traces(traces: Mapping, references: Mapping, *, source: str = "<memory>") -> Samples:
+    """The samples of test traces ``{condition: {channel: (time [s], value [SI])}}`` (the whole
+    body's test data: one trace per channel, one subject) inside each reference's scoring window,
+    for the reference's channels: one segment per condition and channel (``"condition/channel"``)."""
+    out, conds = {}, {}
+    for c, ref in references.items():
+        t0, t1 = float(ref.time[0]), float(ref.time[-1])
+        if c not in traces:
+            raise InputError(f"{source}: no traces for condition {c!r}")
+        for j, ch in enumerate(ref.channel_names):
+            if ch not in traces[c]:
+                raise InputError(f"{source}: {c} has no {ch} trace")
+            t, y = (np.asarray(a, float) for a in traces[c][ch])
+            keep = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+            if int(keep.sum()) < 3:
+                raise InputError(f"{source}: {c} {ch} has {int(keep.sum())} samples inside its scoring window "
+                                 f"[{t0:.4g}, {t1:.4g}] s; intervals need at least 3")
+            n = int(keep.sum())
+            key = f"{c}/{ch}"
+            out[key] = (ch, t[keep], y[keep], np.full(n, j), np.zeros(n, int))
+            conds[key] = c
+    return Samples(out, source, conds)
+
+
 @dataclass
 class Uncertainty:
     level: float
@@ -99,7 +139,7 @@ class Uncertainty:
     correlated: list[dict]  # {"a", "b", "correlation"}
     combinations: dict[str, dict]  # "a+b" -> {"value", "interval", "unit"}
     profiles: dict[str, dict]  # name -> {"grid", "delta_2nll", "interval", "open"}
-    noise_sd: dict[str, float]  # per condition [SI of the channel]
+    noise_sd: dict[str, float]  # per segment (Samples: the condition, or "condition/channel") [SI of the channel]
     n_samples: dict[str, int]
     residual_lag1_autocorrelation: dict[str, float]
     map_iterations: int
@@ -170,13 +210,16 @@ class _Problem:
         self.bounds = [tuple(map(float, result.bounds[n])) for n in self.free]
         fixed = {k: v for k, v in result.values.items() if k not in self.free}
         self.conds = st.conditions
-        missing = [c for c in self.conds if c not in samples.data]
+        missing = [c for c in self.conds if not samples.keys_of(c)]
         if missing:
             raise InputError(f"{samples.source}: no raw samples for condition {missing[0]!r}")
+        #: the segments (one noise SD each) in order: keys, their (condition index, channel), sample ranges
+        self.keys = [k for c in self.conds for k in samples.keys_of(c)]
+        where = [(self.conds.index(samples.condition_of(k)), samples.data[k][0]) for k in self.keys]
         self.segments, ts, ys, subj = [], [], [], []
         start = 0
-        for c in self.conds:
-            _, t, y, _, s = samples.data[c]
+        for k in self.keys:
+            _, t, y, _, s = samples.data[k]
             self.segments.append((start, start + t.size))
             start += t.size
             ts.append(t)
@@ -185,22 +228,21 @@ class _Problem:
         self.subject_of = np.concatenate(subj)
         self.weights = np.ones(start)
         grid = np.arange(protocol.n_outputs) * protocol.output_dt
-        conds, seg, free, bounds, model = self.conds, self.segments, self.free, self.bounds, st.model
-        chan = {c: samples.data[c][0] for c in conds}
+        seg, free, bounds, model = self.segments, self.free, self.bounds, st.model
         t_all, y_all = np.concatenate(ts), np.concatenate(ys)
 
         def residual(u):
             vals = dict(fixed, **{k: to_bounded(u[..., i], *bounds[i]) for i, k in enumerate(free)})
             y = model.simulate_channels(st.params(vals), subject, protocol)
-            parts = [jnp.interp(jnp.asarray(t_all[a:b]), jnp.asarray(grid), y[chan[c]][..., j, :])
-                     for j, (c, (a, b)) in enumerate(zip(conds, seg))]
+            parts = [jnp.interp(jnp.asarray(t_all[a:b]), jnp.asarray(grid), y[ch][..., j, :])
+                     for (j, ch), (a, b) in zip(where, seg)]
             return jnp.concatenate(parts, axis=-1) - jnp.asarray(y_all)
 
         self.residual = jax.jit(residual)
         self.res_jac = jax.jit(lambda u: (residual(u), jax.jacfwd(residual)(u)))
         self.res_jac_batch = jax.jit(jax.vmap(lambda u: (residual(u), jax.jacfwd(residual)(u))))
 
-    def _per_condition(self, x):  # (..., N) -> (..., n_conditions)
+    def _per_condition(self, x):  # (..., N) -> (..., n_segments)
         return np.stack([np.sum(x[..., a:b], axis=-1) for a, b in self.segments], axis=-1)
 
     def objective(self, u, r):
@@ -344,8 +386,8 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
             combos[f"{p['a']}+{p['b']}"] = {"value": val, "interval": (lo, hi), "unit": units[p["a"]]}
         profiles = {name: _profile(prob, u, F, free.index(name), sd, profile_points, chi2, bounds)
                     for name in sorted({p[k] for p in pairs for k in ("a", "b")}, key=free.index)} if profile_points else {}
-        noise_sd = {c: float(math.sqrt(np.mean(r[a:b] ** 2))) for c, (a, b) in zip(prob.conds, prob.segments)}
-        lag1 = {c: _lag1(r[a:b], samples.data[c][3], samples.data[c][1]) for c, (a, b) in zip(prob.conds, prob.segments)}
+        noise_sd = {k: float(math.sqrt(np.mean(r[a:b] ** 2))) for k, (a, b) in zip(prob.keys, prob.segments)}
+        lag1 = {k: _lag1(r[a:b], samples.data[k][3], samples.data[k][1]) for k, (a, b) in zip(prob.keys, prob.segments)}
         boot = _bootstrap(prob, u, bootstrap, seed, level, value) if bootstrap else None
     warns = []
     if not converged:
@@ -368,7 +410,7 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
         level=level, map_values=map_values, intervals=intervals,
         sd_unconstrained={k: float(sd[i]) for i, k in enumerate(free)}, undetermined=undetermined,
         correlated=pairs, combinations=combos, profiles=profiles, noise_sd=noise_sd,
-        n_samples={c: int(b - a) for c, (a, b) in zip(prob.conds, prob.segments)},
+        n_samples={k: int(b - a) for k, (a, b) in zip(prob.keys, prob.segments)},
         residual_lag1_autocorrelation=lag1, map_iterations=iters, map_converged=converged,
         log_posterior_gain=float(F0 - F), bootstrap=boot, warnings=warns, u_map=u, covariance=cov)
 
@@ -454,9 +496,9 @@ def _inverse(H):
 
 def predictive_nll(result: FitResult, values: Mapping[str, float], samples: Samples, noise_sd: Mapping[str, float], *,
                    subject=None, protocol=None) -> dict[str, float]:
-    """Mean negative log predictive density per sample, {condition: nats}, of ``samples`` (e.g.
+    """Mean negative log predictive density per sample, {segment: nats}, of ``samples`` (e.g.
     held-out trials) under the likelihood of the module docstring at the free ``values`` of
-    ``result``'s structure with the given noise SDs (e.g. from the fit on the other trials)."""
+    ``result``'s structure with the given noise SDs per segment (e.g. from the fit on the other trials)."""
     model = result.structure.model
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
@@ -465,7 +507,7 @@ def predictive_nll(result: FitResult, values: Mapping[str, float], samples: Samp
         u = _unconstrained(values, prob.free, prob.bounds)
         r = np.asarray(prob.residual(jnp.asarray(u)))
     out = {}
-    for c, (a, b) in zip(prob.conds, prob.segments):
-        s2 = float(noise_sd[c]) ** 2
-        out[c] = float(np.mean(0.5 * math.log(2 * math.pi * s2) + r[a:b] ** 2 / (2 * s2)))
+    for k, (a, b) in zip(prob.keys, prob.segments):
+        s2 = float(noise_sd[k]) ** 2
+        out[k] = float(np.mean(0.5 * math.log(2 * math.pi * s2) + r[a:b] ** 2 / (2 * s2)))
     return out
