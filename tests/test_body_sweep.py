@@ -223,7 +223,7 @@ def test_body_population_command_writes_corridors_summary_and_figure(tmp_path, c
 
 
 @pytest.mark.parametrize("extra, msg", [
-    (["--reference", "x.csv"], "body test data not found: x.csv"),
+    (["--reference", "x.csv"], "--reference x.csv: no such file or folder"),
     (["--forearm-hand", "1.7", "0.1"], "--forearm-hand applies to the elbow"),
     (["--female-share", "1.5"], "female_share=1.5"),
     (["--scenario", "elbow-jerk"], "vehicle scenario"),

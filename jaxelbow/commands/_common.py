@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["add_body_subject_args", "body_subject_from_args", "grid_decimals", "param_units_help", "protocol_units_help", "check_output_path", "check_output_dir", "check_figure_path", "parse_assignments", "add_subject_args", "subject_from_args", "add_protocol_args", "protocol_from_args", "add_isomme_args", "refuse_isomme_options", "load_responses", "reader_options", "check_isomme_dir"]
+__all__ = ["check_input_paths", "add_body_subject_args", "body_subject_from_args", "grid_decimals", "param_units_help", "protocol_units_help", "check_output_path", "check_output_dir", "check_figure_path", "parse_assignments", "add_subject_args", "subject_from_args", "add_protocol_args", "protocol_from_args", "add_isomme_args", "refuse_isomme_options", "load_responses", "reader_options", "check_isomme_dir"]
 
 
 def parse_assignments(items: list[str] | None, what: str) -> dict[str, float | str]:
@@ -213,6 +213,14 @@ def check_output_path(path, option: str = "--out", *, explicit: bool = True, inp
     _writable_from(p.parent, option, path)
     _protected(p, option, explicit, inputs)
     return p
+
+
+def check_input_paths(*given) -> None:
+    """One line for the first ``(option, path)`` whose path does not exist: checked before a command
+    imports JAX, so a mistyped path is answered at once. A path of None (not given) passes."""
+    for option, path in given:
+        if path is not None and not os.path.lexists(path):
+            raise InputError(f"{option} {path}: no such file or folder")
 
 
 def check_output_dir(path, option: str = "--out", *, explicit: bool = True, inputs=()) -> Path | None:

@@ -122,9 +122,10 @@ def _names(text, valid, what):
 def run_fit(args) -> int:
     import time
 
-    from ._common import body_subject_from_args, check_output_dir, check_output_path, parse_assignments
+    from ._common import body_subject_from_args, check_input_paths, check_output_dir, check_output_path, parse_assignments
 
     t0 = time.perf_counter()
+    check_input_paths(("--data", args.data), ("--wpd-mapping", args.wpd_mapping))  # before JAX
     out_dir = check_output_dir(args.out or "body_fit_results", "--out", explicit=args.out is not None,
                                inputs=() if args.data is None else (args.data,))
     for name in ("fit.json", "fit.png") + (() if args.data else ("synthetic_traces.csv",)):

@@ -89,6 +89,9 @@ def _bounds(items):
 
 def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
+    from ._common import check_input_paths
+
+    check_input_paths(("--data", args.data), ("--mapping", getattr(args, "mapping", None)))  # before JAX
     out_dir = check_output_dir(args.out or "fit_results", "--out", explicit=args.out is not None,
                                inputs=() if args.data is None else (args.data,))  # before any work
     check_output_path(out_dir / "fit.json", "--out")

@@ -81,15 +81,18 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..model import get_model
-    from ._common import check_output_dir, check_output_path
+    from ._common import check_input_paths, check_output_dir, check_output_path
 
+    reference = None if args.reference is None or args.reference.lower() == "none" else args.reference
+    check_input_paths(("--reference", reference), ("--mapping", getattr(args, "mapping", None)))  # before JAX
     out = check_output_dir(args.out or "population", "--out", explicit=args.out is not None)  # before any work
     if args.fit and args.model == "body":
         raise InputError("--fit applies to --model elbow only")
     files = BODY_OUTPUT_FILES if args.model == "body" else FIT_OUTPUT_FILES if args.fit else OUTPUT_FILES
     for name in files:
         check_output_path(out / name, "--out")
+    from ..model import get_model
+
     model = get_model(args.model)
     args.conditions = args.conditions or list(model.conditions)
     for c in args.conditions:

@@ -27,8 +27,9 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ._common import check_output_path
+    from ._common import check_input_paths, check_output_path
 
+    check_input_paths(("--fit", args.fit), ("--data", args.data), ("--sweep", args.sweep))  # before JAX
     check_output_path(args.out, "--out")
     from pathlib import Path
 

@@ -38,9 +38,10 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ._common import check_output_dir, check_output_path
+    from ._common import check_input_paths, check_output_dir, check_output_path
 
     t0 = time.perf_counter()
+    check_input_paths(("--data", args.data), ("--mapping", getattr(args, "mapping", None)))  # before JAX
     out_dir = check_output_dir(args.out or "selection", "--out", explicit=args.out is not None,
                                inputs=() if args.data is None else (args.data,))
     for name in ("selection.json", "selection.csv"):

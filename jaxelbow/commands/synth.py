@@ -71,6 +71,10 @@ def _preset_check(corridors) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ._common import check_input_paths, check_output_dir
+
+    check_input_paths(("--settings", getattr(args, "settings", None)))  # before JAX: answered at once
+    check_output_dir(args.out, "--out")
     import jax
 
     with jax.enable_x64(True):
