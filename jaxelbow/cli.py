@@ -73,12 +73,27 @@ def _persistent_compilation_cache() -> None:
     os.environ.setdefault("JAXELBOW_EXPORT_CACHE", os.path.join(where, "jaxelbow-export"))
 
 
+def _model_command(argv: list[str]) -> list[str]:
+    """``fit --model body ...`` is ``body fit ...`` (each model's fit has its own options and defaults);
+    ``--model elbow`` is the elbow's ``fit`` as it is."""
+    if not argv or argv[0] != "fit":
+        return argv
+    rest = list(argv[1:])
+    for i, a in enumerate(rest):
+        if a == "--model" and i + 1 < len(rest) and rest[i + 1] == "body":
+            return ["body", "fit", *rest[:i], *rest[i + 2:]]
+        if a == "--model=body":
+            return ["body", "fit", *rest[:i], *rest[i + 1:]]
+    return argv
+
+
 def main(argv: list[str] | None = None) -> int:
     if argv is None:  # the console script (in-process callers keep their own JAX settings)
         _persistent_compilation_cache()
+    given = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
-    args = parser.parse_args(argv)
-    args.argv = ["jaxelbow", *(sys.argv[1:] if argv is None else argv)]  # for provenance records
+    args = parser.parse_args(_model_command(given))
+    args.argv = ["jaxelbow", *given]  # for provenance records
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

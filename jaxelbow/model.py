@@ -79,6 +79,9 @@ class Model(Protocol):
     time_constant_params: tuple
     # --- conditions, channels, subjects, protocol
     conditions: tuple  #: the test conditions, in their published order
+    #: the source study's own CORA per condition (its simulation against its volunteers): context in
+    #: tables and reports, never a comparable score; empty where the study published none
+    published_cora: Mapping[str, float]
     channels: tuple  #: what ``simulate_channels`` returns (docs/channels.md)
     Subject: type  #: the anthropometry pytree
     default_subject: Any  #: the reference occupant

@@ -180,8 +180,33 @@ def test_body_lsdyna_fragment_holds_every_joint_and_the_passive_curves(tmp_path,
     assert all(v != "0" for v in joints[4][1])
 
 
+def test_body_lsdyna_takes_a_schema_5_body_fit_and_the_elbow_refuses_it(tmp_path, capsys):
+    """A body fit.json in the shared layout (schema 5): export takes its ``parameters``; the elbow's
+    readers refuse it in one line."""
+    import json
+
+    from jaxelbow.body.controller import body_preset
+    from jaxelbow.lsdyna import parse_keywords
+
+    p = body_preset("relaxed_unaware")._replace(kp_neck=7.3, latency_spine=0.0205)
+    fit = {"schema_version": 5, "model": "body", "parameters": {"relaxed_unaware": dict(p._asdict())},
+           "structure": {"quantities": {"kp_neck[relaxed_unaware]": {"free": True}}}}
+    path = tmp_path / "fit.json"
+    path.write_text(json.dumps(fit))
+    out = tmp_path / "b.k"
+    assert main(["export", "--model", "body", "--format", "lsdyna", "--fit", str(path), "--out", str(out)]) == 0
+    values = {c[0].split()[1]: float(c[1]) for c in parse_keywords(out.read_text())[1][1]}
+    assert values["jkpnk"] == pytest.approx(7.3) and values["jdlsp"] == pytest.approx(20.5)
+    assert "(kp_neck fitted)" in capsys.readouterr().out
+    assert main(["export", "--model", "elbow", "--format", "lsdyna", "--fit", str(path), "--out", str(tmp_path / "e.k")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a fit of the 'body' model; this reads elbow fits" in err[0]
+    assert not (tmp_path / "e.k").exists()
+
+
 def test_body_lsdyna_takes_a_body_fit(tmp_path, capsys):
-    """``--fit`` with a ``jaxelbow body fit`` fit.json: its fitted values replace the preset's for that condition."""
+    """``--fit`` with a ``jaxelbow body fit`` fit.json of the layout before schema 5: its fitted values
+    replace the preset's for that condition."""
     import json
 
     from jaxelbow.lsdyna import parse_keywords

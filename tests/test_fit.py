@@ -117,7 +117,7 @@ def test_fit_command_line(tmp_path, capsys, monkeypatch):
     assert any("without meeting its convergence" in w for w in saved["warnings"]) == (opt["stopped"] == "max_steps")
     assert all(q["at_bound"] in (None, "lower", "upper") for q in saved["structure"]["quantities"].values())
     # intervals keyed like the structure's free quantities, around the MAP, inside the bounds
-    assert saved["schema_version"] == 4 and saved["protocol"]["dt"] == 1e-3 and saved["subject"]["height_m"] == 1.80 and set(saved["intervals"]) == {"kp[closed_eye_tensed]",
+    assert saved["schema_version"] == 5 and saved["model"] == "elbow" and saved["protocol"]["dt"] == 1e-3 and saved["subject"]["height_m"] == 1.80 and set(saved["intervals"]) == {"kp[closed_eye_tensed]",
                                                                        "latency[closed_eye_tensed]"}
     for name, (lo, hi) in saved["intervals"].items():
         q = saved["structure"]["quantities"][name]

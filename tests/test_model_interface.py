@@ -63,6 +63,7 @@ class KneeModel:
     latency_params: tuple = ("delay",)
     time_constant_params: tuple = ()
     conditions: tuple = ("aware", "unaware")
+    published_cora: dict = field(default_factory=dict)
     channels: tuple = ("ankle_x",)
     Subject: type = KneeSubject
     default_subject: KneeSubject = KneeSubject()

@@ -77,6 +77,7 @@ class BodyModel:
     latency_params: tuple = tuple(f"latency_{g}" for g in GROUPS)
     time_constant_params: tuple = ()
     conditions: tuple = BODY_CONDITIONS
+    published_cora: Mapping[str, float] = field(default_factory=dict)  # the paper gives no whole-body numbers
     channels: tuple = BODY_CHANNELS
     Subject: type = BodySubject
     default_subject: BodySubject = DEFAULT_BODY_SUBJECT

@@ -197,33 +197,25 @@ def run_fit(args) -> int:
     result = fit(refs, structure, subject=subject, protocol=protocol, starts=args.starts, seed=args.seed,
                  max_steps=args.steps, learning_rate=args.learning_rate,
                  progress=not args.no_progress and sys.stderr.isatty())
-    from ..fit.report import json_safe
     from ..fit.uncertainty import laplace, samples_from_traces
 
     # intervals from the raw samples: the shared Laplace machinery, one noise SD per condition and channel
     unc = laplace(result, samples_from_traces(traces, refs, source=source), subject=subject, protocol=protocol)
-    payload = {
-        "model": "body", "synthetic": truth is not None, "data": source, "conditions": conditions,
-        "channels": channels, "weights": {ch.name: ch.weight for ch in refs[conditions[0]].channels},
-        "scenario": args.scenario, "occupant": args.occupant, "belt": args.belt, "duration_s": args.duration_s,
-        "settle_s": args.settle_s, "record_start_s": protocol.t_start,
-        "subject": {"height_m": args.height_m, "body_mass_kg": args.body_mass_kg, "sex": args.sex},
-        "free": {q.name: {"value": result.values[q.name], "unit": q.unit, "bounds": list(result.bounds[q.name]),
-                          "start": q.paper, "map": unc.map_values[q.name], "interval": list(unc.intervals[q.name]),
-                          "undetermined": q.name in unc.undetermined,
-                          **({"truth": float(getattr(truth[q.conditions[0]], q.param))} if truth else {})}
-                 for q in structure.free_quantities},
-        "scores": {c: {"cora": {k: float(v) for k, v in result.scores[c]["cora"]._asdict().items()},
-                       "iso18571": {**{k: float(v) for k, v in result.scores[c]["iso18571"]._asdict().items()},
-                                    "grade": result.scores[c]["iso18571"].grade}} for c in conditions},
-        "steps": result.steps, "stopped": result.stopped, "starts": result.starts,
-    }
-    from ..fit.report import at_bound, fit_warnings
+    from ..fit.report import provenance, result_to_dict
 
-    payload["warnings"] = fit_warnings(result) + list(unc.warnings)
-    payload["at_bound"] = at_bound(result)
-    payload["uncertainty"] = json_safe({k: v for k, v in unc.to_dict().items() if k != "profiles"})
-    payload["uncertainty"]["profiles"] = json_safe(unc.profiles)
+    free_q = structure.free_quantities
+    truth_values = {q.name: float(getattr(truth[q.conditions[0]], q.param)) for q in free_q} if truth else None
+    data = {"source": source, "synthetic": truth is not None, "conditions": conditions,
+            "n_traces": sum(len(traces[c]) for c in conditions), "subjects": [0],
+            "reader": {"format": "wpd" if args.wpd_mapping else "synthetic" if truth else "body-traces-csv"}}
+    # the layout of `jaxelbow fit`'s fit.json (jaxelbow.fit.report.result_to_dict), and the body's own blocks
+    payload = result_to_dict(result, data=data, uncertainty=unc, truth=truth_values)
+    payload["channels"] = {ch.name: ch.weight for ch in refs[conditions[0]].channels}
+    payload["protocol"] = {"scenario": args.scenario, "occupant": args.occupant, "belt": args.belt,
+                           "duration_s": args.duration_s, "settle_s": args.settle_s, "record_start_s": protocol.t_start,
+                           "dt": protocol.dt, "output_dt": protocol.output_dt, "max_latency": protocol.max_latency}
+    payload["subject"] = {"height_m": args.height_m, "body_mass_kg": args.body_mass_kg, "sex": args.sex}
+    payload["provenance"] = provenance(getattr(args, "argv", None))
     for w in payload["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
     # outputs last, the figure first and fit.json at the end: a failure leaves no result that looks complete
@@ -232,25 +224,25 @@ def run_fit(args) -> int:
         write_body_traces(out_dir / "synthetic_traces.csv", traces,
                           comment="SYNTHETIC: made by jaxelbow's body model (not people): " + json.dumps(SYNTHETIC_TRUTH))
     payload["run_time_s"] = time.perf_counter() - t0
-    from .._io import atomic_write
+    from ..fit.report import json_safe, write_json
 
-    with atomic_write(out_dir / "fit.json") as fh:
-        json.dump(payload, fh, indent=2)
-        fh.write("\n")
+    write_json(out_dir / "fit.json", payload)
     if args.json:
-        json.dump(payload, sys.stdout, indent=2)
+        json.dump(json_safe(payload), sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
         return 0
     head = (f"{'parameter':<28} {'CORA fit':>10} {'MAP':>10} {'95 % interval':>24} {'start':>10}"
             + (f" {'truth':>10}" if truth else "") + "  unit")
     print(head)
-    for name, q in payload["free"].items():
-        edge = payload["at_bound"].get(name)
-        iv = f"[{q['interval'][0]:.4g}, {q['interval'][1]:.4g}]"
-        notes = [f"at the {edge} bound"] if edge else []
-        notes += ["not determined"] if q["undetermined"] else []
-        print(f"{name:<28} {q['value']:10.4g} {q['map']:10.4g} {iv:>24} {q['start']:10.4g}"
-              + (f" {q['truth']:10.4g}" if truth else "") + f"  {q['unit']}" + (f"  ({'; '.join(notes)})" if notes else ""))
+    quantities = payload["structure"]["quantities"]
+    for q in free_q:
+        e = quantities[q.name]
+        iv = f"[{e['interval'][0]:.4g}, {e['interval'][1]:.4g}]"
+        notes = [f"at the {e['at_bound']} bound"] if e["at_bound"] else []
+        notes += ["not determined"] if e["undetermined"] else []
+        print(f"{q.name:<28} {e['value']:10.4g} {e['map']:10.4g} {iv:>24} {e['start']:10.4g}"
+              + (f" {truth_values[q.name]:10.4g}" if truth else "") + f"  {q.unit}"
+              + (f"  ({'; '.join(notes)})" if notes else ""))
     print(f"95 % Laplace intervals at the MAP of a Gaussian likelihood of the raw samples (noise SD per condition and "
           f"channel: {', '.join(f'{k} {v:.3g}' for k, v in unc.noise_sd.items())} SI)")
     for c, sc_ in payload["scores"].items():

@@ -152,8 +152,10 @@ def _body_lsdyna(args) -> int:
 
 
 def _body_fit_params(path, condition, preset):
-    """The preset of ``condition`` with the values a ``jaxelbow body fit`` fit.json fitted for it
-    (its ``free`` quantities, named ``field`` or ``field[condition]``)."""
+    """The fitted parameters of ``condition`` in a ``jaxelbow body fit`` fit.json: every field of its
+    ``parameters`` block (schema 5, the layout of `jaxelbow fit`), or, in the layout before it (no
+    ``schema_version``), the preset with the ``free`` quantities' values (named ``field`` or
+    ``field[condition]``)."""
     import json
     import math
 
@@ -163,8 +165,24 @@ def _body_fit_params(path, condition, preset):
         raise InputError(f"--fit {path}: file not found") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"--fit {path}: not a readable JSON file ({exc})") from None
+    if isinstance(fit, dict) and "schema_version" in fit and fit.get("model") == "body":
+        params = fit.get("parameters") or {}
+        if condition not in params:
+            raise InputError(f"--condition {condition!r} is not in {path} (has {', '.join(params)})")
+        values = {}
+        for field in preset._fields:
+            try:
+                values[field] = float(params[condition][field])
+            except (TypeError, KeyError, ValueError):
+                raise InputError(f"--fit {path}: parameters of {condition} lack a numeric {field}") from None
+            if not math.isfinite(values[field]):
+                raise InputError(f"--fit {path}: {field}={values[field]!r} is not finite")
+        quantities = (fit.get("structure") or {}).get("quantities") or {}
+        fitted = [q.split("[")[0] for q, e in quantities.items() if isinstance(e, dict) and e.get("free")]
+        return preset._replace(**values), f"body fit {path}, {condition} ({', '.join(sorted(set(fitted)))} fitted)"
     if not isinstance(fit, dict) or fit.get("model") != "body" or not isinstance(fit.get("free"), dict):
-        raise InputError(f"--fit {path}: not a fit.json of `jaxelbow body fit` (model 'body' with 'free' values)")
+        raise InputError(f"--fit {path}: not a fit.json of `jaxelbow body fit` (model 'body' with 'parameters', or "
+                         "the earlier layout with 'free' values)")
     if condition not in (fit.get("conditions") or []):
         raise InputError(f"--condition {condition!r} is not in {path} (has {', '.join(fit.get('conditions') or [])})")
     values = {}

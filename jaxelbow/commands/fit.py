@@ -61,6 +61,9 @@ def register(sub) -> None:
                    "fewer divergent transitions, slower)")
     p.add_argument("--out", help="output directory for fit.json and fit.png (default ./fit_results; never inside "
                    "the data folder or the shipped package data unless named here)")
+    p.add_argument("--model", choices=("elbow", "body"), default="elbow",
+                   help="elbow (default: this command's options) or body: the whole-body fit, the same command as "
+                   "`jaxelbow body fit` with its own options and defaults (`jaxelbow body fit --help`)")
     p.add_argument("--no-plot", action="store_true", help="do not write the figure")
     p.add_argument("--json", action="store_true", help="print fit.json to stdout instead of the table")
     p.add_argument("--no-progress", action="store_true", help="no progress display (on a terminal: a bar on stderr; "

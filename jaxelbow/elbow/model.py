@@ -13,7 +13,7 @@ from ..execution import DEFAULT_EXECUTION, Execution
 from .anthropometry import AVERAGE_SUBJECT, Subject
 from .params import PARAM_UNITS, ElbowParams, validate_params
 from .population import ElbowDesign
-from .presets import BOUNDS, CONDITIONS, preset
+from .presets import BOUNDS, CONDITIONS, PAPER_CORA, preset
 from .protocol import Protocol
 
 __all__ = ["ElbowModel", "ELBOW", "FIT_PARAMS"]
@@ -40,6 +40,7 @@ class ElbowModel:
     latency_params: tuple = ("latency",)
     time_constant_params: tuple = ("activation_tau",)
     conditions: tuple = CONDITIONS
+    published_cora: Mapping[str, float] = field(default_factory=lambda: dict(PAPER_CORA))  # the paper's Table 3
     channels: tuple = ("hand_y",)
     Subject: type = Subject
     default_subject: Subject = AVERAGE_SUBJECT

@@ -11,7 +11,6 @@ import numpy as np
 from .._io import atomic_write
 from ..errors import InputError
 from ..metrics import CoraRating
-from ..elbow.presets import CONDITIONS, PAPER_CORA
 from .optimize import FitResult
 
 __all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warnings", "BOUND_FRACTION",
@@ -19,8 +18,9 @@ __all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warn
 
 #: fit.json layout version (docs/formats.md); 2 added intervals, provenance and the truth block; 3 the
 #: truth block's "kind" (pid | muscle) and the muscle generator's neural control; 4 the "protocol" and
-#: "subject" blocks and the data block's "reader" (what `jaxelbow report` needs to re-simulate and re-read)
-SCHEMA_VERSION = 4
+#: "subject" blocks and the data block's "reader" (what `jaxelbow report` needs to re-simulate and re-read); 5 the
+#: "model" key (elbow | body) and the body's fits in the same layout (with its "channels" and protocol block)
+SCHEMA_VERSION = 5
 
 #: the first fit.json layout that records the protocol and the subject (what a replay needs)
 MIN_REPLAY_SCHEMA = 4
@@ -254,6 +254,7 @@ def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivit
                 q["undetermined"] = name in uncertainty.undetermined
     out = {
         "schema_version": SCHEMA_VERSION,
+        "model": st.model.name,
         "parameters": {c: {n: getattr(p, n) for n in FIT_PARAMS} for c, p in result.params.items()},
         "parameter_units": {n: PARAM_UNITS[n] for n in FIT_PARAMS},
         "paper_parameters": {c: {n: float(getattr(st.model.preset(c), n)) for n in FIT_PARAMS} for c in result.params},
@@ -262,7 +263,7 @@ def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivit
             c: {
                 "cora": _cora_dict(s["cora"]),
                 "iso18571": dict(s["iso18571"]._asdict()),
-                "paper_cora": PAPER_CORA.get(c),
+                "paper_cora": st.model.published_cora.get(c),
             }
             for c, s in result.scores.items()
         },
@@ -390,10 +391,11 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
     lines.append("")
     # the paper's CORA is its simulation against its own volunteers: context, not a comparable score
     rows = [["condition", "CORA", "corr.", "phase", "size", "prog.", "ISO18571", "paper, vs its volunteers"]]
-    for c in [c for c in CONDITIONS if c in result.scores] + [c for c in result.scores if c not in CONDITIONS]:
+    order = result.structure.model.conditions
+    for c in [c for c in order if c in result.scores] + [c for c in result.scores if c not in order]:
         s = result.scores[c]
         r, iso = s["cora"], s["iso18571"]
-        paper = PAPER_CORA.get(c)
+        paper = result.structure.model.published_cora.get(c)
         rows.append([c, *(f"{v:.3f}" for v in (r.total, r.corridor, r.phase, r.size, r.progression, iso.overall)),
                      "-" if paper is None else f"{paper:.3f}"])
     lines += _columns(rows, "lrrrrrrr")
@@ -423,9 +425,10 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
     return "\n".join(lines)
 
 
-def read_fit_json(path, option: str = "--fit") -> dict:
-    """A fit.json of schema :data:`MIN_REPLAY_SCHEMA` or later (it records the protocol and subject a
-    replay needs), checked; every problem is one line naming ``option`` and the file."""
+def read_fit_json(path, option: str = "--fit", *, model: str = "elbow") -> dict:
+    """A fit.json of ``model`` of schema :data:`MIN_REPLAY_SCHEMA` or later (it records the protocol
+    and subject a replay needs; before schema 5 every fit.json was the elbow's), checked; every
+    problem is one line naming ``option`` and the file."""
     from pathlib import Path
 
     p = Path(path)
@@ -443,6 +446,9 @@ def read_fit_json(path, option: str = "--fit") -> dict:
     if not isinstance(v, int) or v < MIN_REPLAY_SCHEMA:
         raise InputError(f"{option} {path}: schema_version {v!r} does not record the protocol and subject "
                          f"(needs >= {MIN_REPLAY_SCHEMA}); rerun `jaxelbow fit` with this version")
+    have = fit.get("model", "elbow")
+    if have != model:
+        raise InputError(f"{option} {path}: a fit of the {have!r} model; this reads {model} fits")
     for key in ("parameters", "protocol", "subject", "objective", "data", "structure", "scores"):
         if key not in fit:
             raise InputError(f"{option} {path}: missing key {key!r}")
