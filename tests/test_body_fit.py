@@ -149,13 +149,13 @@ def test_laplace_intervals_of_a_body_fit_cover_the_generating_values():
     model at the demonstration's generating values, with noise), the fit's result placed 5 % off the
     truth; the MAP search converges and each 95 % interval covers its generating value, with one noise
     SD per condition and channel, near the noise that made the traces."""
-    from jaxelbow.body.data import SYNTHETIC_NOISE, CHANNEL_UNITS, synthetic_body_traces
-    from jaxelbow.commands.body import SYNTHETIC_TRUTH, vehicle_scenario
+    from jaxelbow.body.data import CHANNEL_UNITS, SYNTHETIC_NOISE, SYNTHETIC_TRUTH, synthetic_body_traces
+    from jaxelbow.commands.body import vehicle_scenario
     from jaxelbow.fit.optimize import FitResult
     from jaxelbow.fit.uncertainty import laplace, samples_from_traces
     from jaxelbow.structure import free_structure
 
-    protocol = BodyProtocol(scenario=vehicle_scenario("braking", 0.5, 1.0))
+    protocol = BodyProtocol(scenario=vehicle_scenario("braking", 0.4, 0.4))  # short: a test, not the demonstration
     cond, channels = "relaxed_unaware", ("head_x", "head_pitch")
     truth = {cond: BODY.preset(cond)._replace(**SYNTHETIC_TRUTH)}
     traces = synthetic_body_traces(truth, protocol, channels=channels)

@@ -249,12 +249,12 @@ def test_fit_table_columns_fit_their_content():
     from jaxelbow.elbow.presets import CONDITIONS, PRESETS
     from jaxelbow.fit.report import format_table
 
-    from jaxelbow.elbow.model import FIT_PARAMS
+    from jaxelbow.elbow.model import ELBOW, FIT_PARAMS
     # the free structure's names: PARAM[condition], units from the model
     qs = tuple(SimpleNamespace(name=f"{n}[{c}]", unit=PARAM_UNITS[n], paper=float(getattr(PRESETS[c], n)))
                for n in FIT_PARAMS for c in CONDITIONS)
     st = SimpleNamespace(name="free", quantities=qs, free=tuple(q.name for q in qs[:-1]),
-                         model=SimpleNamespace(fit_params=FIT_PARAMS, param_units=PARAM_UNITS))
+                         model=ELBOW)
     cora = SimpleNamespace(total=0.91, corridor=0.9, phase=0.95, size=0.9, progression=0.88)
     result = SimpleNamespace(structure=st, values={q.name: q.paper for q in st.quantities},
                              params={c: PRESETS[c] for c in CONDITIONS},

@@ -171,7 +171,8 @@ def test_fit_command_line(tmp_path, capsys, monkeypatch):
     # bad input: one line, exit 2, nothing written
     old = dict(saved, schema_version=3)
     (tmp_path / "old.json").write_text(json.dumps(old))
-    for fit_file, msg in ((tmp_path / "none.json", "file not found"), (tmp_path / "old.json", "schema_version 3")):
+    for fit_file, msg in ((tmp_path / "none.json", "none.json: no such file or folder"),
+                          (tmp_path / "old.json", "schema_version 3")):
         assert main(["report", "--fit", str(fit_file), "--out", str(tmp_path / "r2.html")]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and msg in err[0], err

@@ -147,6 +147,11 @@ def write_body_traces(path, traces, *, comment: str = "") -> None:
 SYNTHETIC_NOISE = {"m": 1e-3, "rad": math.radians(0.5), "N": 10.0}
 
 
+#: The body fit's synthetic demonstration's generating values (choice): the relaxed unaware preset
+#: with these changes, so that a fit from the preset has something to recover.
+SYNTHETIC_TRUTH = {"kp_neck": 7.5, "latency_neck": 0.045, "kp_spine": 70.0, "latency_spine": 0.020}
+
+
 def synthetic_body_traces(params_by_condition, protocol, subject=None, *, channels=("head_x", "t1_x", "head_pitch"),
                           rate_hz: float = 30.0, seed: int = 0) -> dict:
     """**Synthetic** traces: the model's own response to known parameters ({condition: BodyParams}),

@@ -59,9 +59,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
-#: The synthetic demonstration's generating values (choice): the relaxed unaware preset with these
-#: changes, so that a fit from the preset has something to recover.
-SYNTHETIC_TRUTH = {"kp_neck": 7.5, "latency_neck": 0.045, "kp_spine": 70.0, "latency_spine": 0.020}
 
 
 def _register_fit(sub) -> None:
@@ -125,6 +122,8 @@ def run_fit(args) -> int:
     from ._common import body_subject_from_args, check_input_paths, check_output_dir, check_output_path, parse_assignments
 
     t0 = time.perf_counter()
+    if args.wpd_mapping is not None and args.data is None:
+        raise InputError("--wpd-mapping needs --data (the WebPlotDigitizer export it maps)")
     check_input_paths(("--data", args.data), ("--wpd-mapping", args.wpd_mapping))  # before JAX
     out_dir = check_output_dir(args.out or "body_fit_results", "--out", explicit=args.out is not None,
                                inputs=() if args.data is None else (args.data,))
@@ -133,8 +132,6 @@ def run_fit(args) -> int:
     from ..body.controller import BODY_CONDITIONS
     from ..body.model import BODY, BODY_CHANNELS
 
-    if args.wpd_mapping is not None and args.data is None:
-        raise InputError("--wpd-mapping needs --data (the WebPlotDigitizer export it maps)")
     conditions = _names(args.condition, BODY_CONDITIONS, "condition")
     channels = _names(args.channels, BODY_CHANNELS, "channel")
     free = _names(args.free or ",".join(BODY.default_free), BODY.fit_params, "parameter")
@@ -160,11 +157,9 @@ def run_fit(args) -> int:
     if not (math.isfinite(args.learning_rate) and args.learning_rate > 0):
         raise InputError(f"--learning-rate {args.learning_rate!r} must be finite and > 0")
     subject = body_subject_from_args(args)
-    from ..body.data import read_body_traces, synthetic_body_traces, write_body_traces
+    from ..body.data import SYNTHETIC_TRUTH, read_body_traces, synthetic_body_traces, write_body_traces
     from ..body.rollout import BodyProtocol
-    from ..fit import fit
-    from ..structure import free_structure
-    from ..reference import reference_from_traces
+    from ..fit.traces import fit_traces
 
     protocol = BodyProtocol(scenario=sc, occupant=args.occupant, belt=args.belt)
     truth = None
@@ -180,27 +175,15 @@ def run_fit(args) -> int:
     else:
         traces = read_body_traces(args.data)
         source = str(Path(args.data).resolve())
-    refs = {}
-    for c in conditions:
-        if c not in traces:
-            raise InputError(f"{source}: no traces for condition {c!r} (has {', '.join(traces)})")
-        have = {ch: traces[c][ch] for ch in channels if ch in traces[c]}
-        missing = [ch for ch in channels if ch not in have]
-        if missing:
-            raise InputError(f"{source}: {c} has no {missing[0]} trace (has {', '.join(traces[c])}); "
-                             "choose --channels")
-        refs[c] = reference_from_traces(c, have, protocol, weights=weights, source=source)
-    structure = free_structure(BODY, conditions, free)
     if not args.json:
         print(f"fitting {', '.join(free)} for {', '.join(conditions)} on {', '.join(channels)}; data: "
               + ("SYNTHETIC " if truth else "") + source, file=sys.stderr)
-    result = fit(refs, structure, subject=subject, protocol=protocol, starts=args.starts, seed=args.seed,
-                 max_steps=args.steps, learning_rate=args.learning_rate,
-                 progress=not args.no_progress and sys.stderr.isatty())
-    from ..fit.uncertainty import laplace, samples_from_traces
-
-    # intervals from the raw samples: the shared Laplace machinery, one noise SD per condition and channel
-    unc = laplace(result, samples_from_traces(traces, refs, source=source), subject=subject, protocol=protocol)
+    # references, the CORA fit, and intervals from the raw samples (one noise SD per condition and channel)
+    tf = fit_traces(BODY, traces, conditions=conditions, channels=channels, free=free, protocol=protocol,
+                    subject=subject, weights=weights, starts=args.starts, seed=args.seed, max_steps=args.steps,
+                    learning_rate=args.learning_rate, source=source,
+                    progress=not args.no_progress and sys.stderr.isatty())
+    refs, structure, result, unc = tf.references, tf.structure, tf.result, tf.uncertainty
     from ..fit.report import provenance, result_to_dict
 
     free_q = structure.free_quantities

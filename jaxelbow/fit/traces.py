@@ -1,0 +1,50 @@
+"""A model fitted to test traces, ``{condition: {channel: (time [s], value [SI])}}`` (the whole
+body's test data: one trace per condition and channel): the references, the free structure, the
+CORA fit and its Laplace intervals in one call, for the command line and the benchmarks alike."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+from ..errors import InputError
+from ..reference import Reference, reference_from_traces
+from ..structure import Structure, free_structure
+from .optimize import FitResult, fit
+from .uncertainty import LEVEL, Uncertainty, laplace, samples_from_traces
+
+__all__ = ["TraceFit", "fit_traces"]
+
+
+@dataclass
+class TraceFit:
+    references: dict[str, Reference]
+    structure: Structure
+    result: FitResult
+    uncertainty: Uncertainty
+
+
+def fit_traces(model, traces: Mapping, *, conditions: Sequence[str], channels: Sequence[str], free: Sequence[str],
+               protocol, subject=None, weights: Mapping[str, float] | None = None, starts: int = 2, seed: int = 0,
+               max_steps: int = 30, learning_rate: float = 0.1, level: float = LEVEL, source: str = "<memory>",
+               progress: bool = False) -> TraceFit:
+    """Fit the ``free`` fields of ``model``'s parameters (one value per condition, the free
+    structure) to ``traces`` of ``channels`` (weighted by ``weights``) by :func:`jaxelbow.fit.fit`,
+    then the MAP and Laplace intervals of the raw samples (:func:`jaxelbow.fit.uncertainty.laplace`,
+    one noise SD per condition and channel). One-line errors name ``source`` where a condition or a
+    channel has no trace."""
+    refs = {}
+    for c in conditions:
+        if c not in traces:
+            raise InputError(f"{source}: no traces for condition {c!r} (has {', '.join(traces)})")
+        missing = [ch for ch in channels if ch not in traces[c]]
+        if missing:
+            raise InputError(f"{source}: {c} has no {missing[0]} trace (has {', '.join(traces[c])}); choose --channels")
+        refs[c] = reference_from_traces(c, {ch: traces[c][ch] for ch in channels}, protocol, weights=weights,
+                                        source=source)
+    structure = free_structure(model, conditions, free)
+    result = fit(refs, structure, subject=subject, protocol=protocol, starts=starts, seed=seed, max_steps=max_steps,
+                 learning_rate=learning_rate, progress=progress)
+    unc = laplace(result, samples_from_traces(traces, refs, source=source), subject=subject, protocol=protocol,
+                  level=level)
+    return TraceFit(refs, structure, result, unc)
