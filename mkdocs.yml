@@ -33,7 +33,7 @@ nav:
       - Overview: api/index.md
       - jaxelbow: api/jaxelbow.md
       - jaxelbow.control: api/control.md
-      - jaxelbow.integrate: api/integrate.md
+      - jaxelbow.integrate, loop, sampling: api/integrate.md
       - jaxelbow.execution: api/execution.md
       - jaxelbow.model: api/model.md
       - jaxelbow.reference: api/reference.md

@@ -87,7 +87,7 @@ class Model(Protocol):
     default_subject: Any  #: the reference occupant
     Protocol: type  #: loads, timing and numerics (a :class:`ModelProtocol`)
     default_protocol: Any
-    #: named fit structures: builder(model, conditions, free) -> jaxelbow.fit.Structure ("free" always exists)
+    #: named fit structures: builder(model, conditions, free) -> jaxelbow.structure.Structure ("free" always exists)
     structures: Mapping[str, Callable]
 
     def preset(self, condition: str) -> Any:

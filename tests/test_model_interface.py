@@ -15,7 +15,7 @@ import pytest
 from jaxelbow.control import delay_init, delay_lag, delay_length, delay_push, delay_read, pid_torque
 from jaxelbow.errors import InputError
 from jaxelbow.fit import fit, free_structure, make_structure
-from jaxelbow.model import MEMBERS, Model, ModelProtocol, get_model, missing_members
+from jaxelbow.model import MEMBERS, Model, ModelProtocol, PopulationDesign, get_model, missing_members
 from jaxelbow.reference import reference_from_trace
 
 
@@ -143,6 +143,7 @@ def test_models_conform_to_the_interface(model):
             have = inspect.signature(getattr(model, name)).parameters
             assert set(want) <= set(have), (name, want, list(have))
     assert isinstance(model.default_protocol, ModelProtocol)
+    assert model is KNEE or isinstance(model.population, PopulationDesign)  # the knee runs no population study
     assert model.param_names == model.Params._fields
     assert set(model.fit_params) <= set(model.param_names) and set(model.fit_params) <= set(model.bounds)
     assert set(model.default_free) <= set(model.fit_params)
