@@ -8,7 +8,7 @@ comparisons are simulated responses of random parameter sets around that preset:
 exact > 0.8 region is well populated; everything stays inside ``jaxelbow.elbow.presets.BOUNDS``.
 CORA is evaluated over the whole 0-1 s record (CoraOptions(T_MIN=0, T_MAX=1)), as the elbow
 workflows do. ``--family synthetic`` uses the synthetic response family of
-``jaxelbow.metrics._synthetic`` instead (``--n`` traces).
+``benchmarks/families.py`` instead (``--n`` traces).
 
 Targets (issue 3, item 5): Spearman >= 0.98; max |surrogate - exact| <= 0.02 for traces with
 exact > 0.8. The baseline in the same run is exact CORA itself. Writes

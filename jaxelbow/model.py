@@ -82,6 +82,9 @@ class Model(Protocol):
     #: the source study's own CORA per condition (its simulation against its volunteers): context in
     #: tables and reports, never a comparable score; empty where the study published none
     published_cora: Mapping[str, float]
+    #: True where ``preset`` gives a source study's published values (the elbow's Table 3), False where
+    #: the presets are stated starting values (fit reports then call them starts, not published values)
+    presets_published: bool
     channels: tuple  #: what ``simulate_channels`` returns (docs/channels.md)
     Subject: type  #: the anthropometry pytree
     default_subject: Any  #: the reference occupant
@@ -121,7 +124,8 @@ class Model(Protocol):
         """A sweep file's ``[protocol]`` table as the model's Protocol."""
 
     # --- population studies
-    population: PopulationDesign  #: what a population study samples and summarises
+    #: what a population study samples and summarises; None: the model runs no population study
+    population: PopulationDesign | None
 
 
 #: every member :class:`Model` requires, in its order

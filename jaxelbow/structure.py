@@ -87,7 +87,7 @@ def free_structure(model, conditions: Sequence[str] | None = None, free: Sequenc
     check_free(free, model.fit_params, "free")
     quantities = tuple(
         Quantity(f"{p}[{c}]", model.bounds[p], float(getattr(model.preset(c), p)), model.param_units[p], (c,), f"{p}, {c}",
-                 param=p)
+                 published=model.presets_published, param=p)
         for c in conditions
         for p in model.fit_params
     )

@@ -15,6 +15,7 @@ CASES = [
     (["report", "--fit", "{tmp}/nope.json", "--out", "{tmp}/r.html"], "--fit {tmp}/nope.json: no such file or folder"),
     (["body", "fit", "--data", "{tmp}/nope.csv"], "--data {tmp}/nope.csv: no such file or folder"),
     (["fit", "--model", "body", "--data", "{tmp}/nope.csv"], "jaxelbow body: error: --data {tmp}/nope.csv: no such file"),
+    (["fit", "--mod", "body"], "--model body: give it as `jaxelbow fit --model body ...`"),
     (["body", "fit", "--data", "{tmp}", "--wpd-mapping", "{tmp}/m.csv"], "--wpd-mapping {tmp}/m.csv: no such file"),
     (["synth", "--settings", "{tmp}/nope.json", "--out", "{tmp}/s"], "--settings {tmp}/nope.json: no such file"),
     (["synth", "--out", "/proc/jaxelbow-test"], "--out /proc/jaxelbow-test"),

@@ -40,6 +40,7 @@ class KneeProtocol:
     dt: float = 1e-3
     output_dt: float = 2e-3
     max_latency: float = 0.1
+    t_start: float = 0.0  # time of output sample 0 [s] (a record may start before the load, as the body's can)
 
     @property
     def n_outputs(self) -> int:
@@ -64,6 +65,7 @@ class KneeModel:
     time_constant_params: tuple = ()
     conditions: tuple = ("aware", "unaware")
     published_cora: dict = field(default_factory=dict)
+    presets_published: bool = False
     channels: tuple = ("ankle_x",)
     Subject: type = KneeSubject
     default_subject: KneeSubject = KneeSubject()
@@ -112,7 +114,7 @@ class KneeModel:
         return {"ankle_x": jnp.moveaxis(y, 0, -1).reshape(shape + (protocol.n_outputs,))}
 
     def output_times(self, protocol):
-        return jnp.arange(protocol.n_outputs) * protocol.output_dt
+        return protocol.t_start + jnp.arange(protocol.n_outputs) * protocol.output_dt
 
     def validate_subject(self, subject):
         if not float(subject.inertia) > 0:
@@ -193,3 +195,29 @@ def test_a_third_model_is_fitted_by_the_shared_fit():
     with pytest.raises(InputError, match="is not a jaxelbow model.*latency_params"):
         half = type("Half", (), {k: getattr(KNEE, k) for k in ("Params", "conditions", "preset")})()
         fit(refs, dataclasses.replace(structure, model=half), protocol=protocol, starts=1, max_steps=1, progress=False)
+
+
+def test_laplace_reads_a_record_on_its_own_time_axis():
+    """A record whose first sample comes before 0 (t_start < 0, as a pre-tensioned body record does):
+    the likelihood interpolates the simulation at the samples' own times, so the intervals of the
+    SYNTHETIC knee data cover their generating values (read from 0, the 50 ms shift would land in
+    the latency)."""
+    from jaxelbow.fit.optimize import FitResult
+    from jaxelbow.fit.uncertainty import laplace, samples_from_traces
+
+    protocol = KneeProtocol(t_start=-0.05)
+    truth = KNEE.preset("unaware")._replace(kp=60.0, delay=0.03)
+    t = np.asarray(KNEE.output_times(protocol))
+    y = np.asarray(KNEE.simulate_channels(truth, protocol=protocol)["ankle_x"])
+    ts = t[::15]  # 30 frames/s
+    ys = np.interp(ts, t, y) + np.random.default_rng(0).normal(0.0, 5e-4, ts.size)
+    refs = {"unaware": reference_from_trace("unaware", ts, ys, protocol, channel="ankle_x", source="SYNTHETIC knee")}
+    st = free_structure(KNEE, ("unaware",), ("kp", "delay"))
+    result = FitResult(st, st.values({"kp[unaware]": 63.0, "delay[unaware]": 0.032}), {}, {}, "mean", 1, 0, 0, 0.0, 0,
+                       bounds={q.name: q.bounds for q in st.free_quantities})
+    u = laplace(result, samples_from_traces({"unaware": {"ankle_x": (ts, ys)}}, refs), protocol=protocol,
+                profile_points=0)
+    assert u.map_converged
+    lo, hi = u.intervals["delay[unaware]"]  # measured: 29.9-30.1 ms
+    assert lo <= 0.03 <= hi, (lo, hi)
+    assert u.map_values["kp[unaware]"] == pytest.approx(60.0, rel=0.005)  # measured 60.05

@@ -78,6 +78,7 @@ class BodyModel:
     time_constant_params: tuple = ()
     conditions: tuple = BODY_CONDITIONS
     published_cora: Mapping[str, float] = field(default_factory=dict)  # the paper gives no whole-body numbers
+    presets_published: bool = False  # choices carried over from the elbow (jaxelbow.body.controller)
     channels: tuple = BODY_CHANNELS
     Subject: type = BodySubject
     default_subject: BodySubject = DEFAULT_BODY_SUBJECT

@@ -149,6 +149,8 @@ def run_fit(args) -> int:
             raise InputError(f"--{opt} {getattr(args, opt)!r} must be >= 1")
     if args.seed < 0:
         raise InputError(f"--seed {args.seed!r} must be >= 0")
+    if args.bootstrap < 0:
+        raise InputError(f"--bootstrap {args.bootstrap!r} must be >= 0")
     if args.bootstrap:  # before any work: body test traces are one trace per condition and channel
         raise InputError(f"--bootstrap {args.bootstrap}: a subject bootstrap resamples subjects, and body test traces "
                          "hold one trace per condition and channel (one subject): there is nothing to resample")
@@ -189,7 +191,7 @@ def run_fit(args) -> int:
     free_q = structure.free_quantities
     truth_values = {q.name: float(getattr(truth[q.conditions[0]], q.param)) for q in free_q} if truth else None
     data = {"source": source, "synthetic": truth is not None, "conditions": conditions,
-            "n_traces": sum(len(traces[c]) for c in conditions), "subjects": [0],
+            "n_traces": len(conditions) * len(channels), "subjects": [0],
             "reader": {"format": "wpd" if args.wpd_mapping else "synthetic" if truth else "body-traces-csv"}}
     # the layout of `jaxelbow fit`'s fit.json (jaxelbow.fit.report.result_to_dict), and the body's own blocks
     payload = result_to_dict(result, data=data, uncertainty=unc, truth=truth_values)

@@ -92,6 +92,9 @@ def _bounds(items):
 
 def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
+    if args.model != "elbow":  # `fit --model body` is routed to `body fit` before parsing (jaxelbow.cli)
+        raise InputError(f"--model {args.model}: give it as `jaxelbow fit --model {args.model} ...` or "
+                         f"`jaxelbow {args.model} fit ...`")
     from ._common import check_input_paths
 
     check_input_paths(("--data", args.data), ("--mapping", getattr(args, "mapping", None)))  # before JAX
@@ -119,7 +122,6 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--seed {args.seed!r} must be from 0 to 2**63 - 1")
     from ..dataset import is_synthetic
     from ..elbow.model import ELBOW
-    from ..elbow.presets import PAPER_CORA
     from ..fit import fit, make_structure
     from ..reference import references_from_responses
     from ..fit.report import (file_sha256, format_table, json_safe, provenance, read_truth, result_to_dict,
@@ -194,7 +196,7 @@ def run(args: argparse.Namespace) -> int:
 
         fig_path = out_dir / "fit.png"
         plot_fit(fig_path, result, targets, subject=subject, protocol=protocol, synthetic=data["synthetic"],
-                 paper_cora=PAPER_CORA)
+                 paper_cora=ELBOW.published_cora)
     if args.json:
         json.dump(json_safe(payload), sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")

@@ -79,8 +79,6 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from ._common import check_input_paths, check_output_dir, check_output_path
 
     reference = None if args.reference is None or args.reference.lower() == "none" else args.reference
@@ -127,9 +125,6 @@ def run(args: argparse.Namespace) -> int:
     if args.reference.lower() != "none":
         from ..elbow.protocol import Protocol
         from ..reference import load_references
-
-        if not Path(args.reference).exists():
-            raise InputError(f"--reference {args.reference}: not found")
         from .. import isomme
 
         if isomme.is_isomme(args.reference):
@@ -176,8 +171,6 @@ def run(args: argparse.Namespace) -> int:
 def _run_fit(args, out) -> int:
     """``population --fit``: the hierarchical inter-subject fit (jaxelbow.fit.hierarchical)."""
     import sys
-    from pathlib import Path
-
     import jax
 
     from ..dataset import condition_corridors, is_synthetic
@@ -199,8 +192,6 @@ def _run_fit(args, out) -> int:
         raise InputError(f"--level {args.level} must lie between 0 and 1")
     if args.reference is not None and args.reference.lower() == "none":
         raise InputError("--fit needs test responses: --reference none is not allowed")
-    if args.reference is not None and not Path(args.reference).exists():
-        raise InputError(f"--reference {args.reference}: no such file or folder")
     from ._common import load_responses
 
     src, responses = load_responses(args.reference or default_dataset(), args, "--reference")

@@ -41,6 +41,7 @@ class ElbowModel:
     time_constant_params: tuple = ("activation_tau",)
     conditions: tuple = CONDITIONS
     published_cora: Mapping[str, float] = field(default_factory=lambda: dict(PAPER_CORA))  # the paper's Table 3
+    presets_published: bool = True  # Table 3
     channels: tuple = ("hand_y",)
     Subject: type = Subject
     default_subject: Subject = AVERAGE_SUBJECT

@@ -31,15 +31,16 @@ def fit_traces(model, traces: Mapping, *, conditions: Sequence[str], channels: S
     """Fit the ``free`` fields of ``model``'s parameters (one value per condition, the free
     structure) to ``traces`` of ``channels`` (weighted by ``weights``) by :func:`jaxelbow.fit.fit`,
     then the MAP and Laplace intervals of the raw samples (:func:`jaxelbow.fit.uncertainty.laplace`,
-    one noise SD per condition and channel). One-line errors name ``source`` where a condition or a
-    channel has no trace."""
+    one noise SD per condition and channel). ``weights`` weigh the channels in the CORA fit; the
+    likelihood weighs each sample by its segment's estimated noise instead. One-line errors name
+    ``source`` where a condition or a channel has no trace."""
     refs = {}
     for c in conditions:
         if c not in traces:
             raise InputError(f"{source}: no traces for condition {c!r} (has {', '.join(traces)})")
         missing = [ch for ch in channels if ch not in traces[c]]
         if missing:
-            raise InputError(f"{source}: {c} has no {missing[0]} trace (has {', '.join(traces[c])}); choose --channels")
+            raise InputError(f"{source}: {c} has no {missing[0]} trace (has {', '.join(traces[c])}); choose other channels")
         refs[c] = reference_from_traces(c, {ch: traces[c][ch] for ch in channels}, protocol, weights=weights,
                                         source=source)
     structure = free_structure(model, conditions, free)

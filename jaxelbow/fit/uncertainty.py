@@ -70,9 +70,9 @@ class Samples:
     """Raw test samples by segment: {segment: (channel, time [s], value [SI], trace, subject)}.
 
     A segment is the samples of one channel in one condition (one noise SD each, module docstring).
-    Its key is the condition itself where the condition has one channel (the elbow), else
-    ``"condition/channel"``; ``conditions`` maps such keys to their condition (absent: the key is the
-    condition)."""
+    :func:`samples_from_responses` (the elbow's one channel) keys them by the condition;
+    :func:`samples_from_traces` by ``"condition/channel"``, with ``conditions`` mapping such keys to
+    their condition (a key absent from it is the condition itself)."""
 
     data: Mapping[str, tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
     source: str = "<memory>"
@@ -162,7 +162,8 @@ class Uncertainty:
         return {
             "method": "laplace",
             "level": self.level,
-            "likelihood": "Gaussian, independent samples as recorded, one noise SD per condition (estimated)",
+            "likelihood": "Gaussian, independent samples as recorded, one noise SD per segment (condition, or condition "
+                          "and channel; estimated)",
             "prior": "uniform on the bounds in the fit's search coordinates (log scale for positive lower bounds)",
             "map": self.map_values,
             "intervals": {k: list(v) for k, v in self.intervals.items()},
@@ -227,7 +228,7 @@ class _Problem:
             subj.append(s)
         self.subject_of = np.concatenate(subj)
         self.weights = np.ones(start)
-        grid = np.arange(protocol.n_outputs) * protocol.output_dt
+        grid = np.asarray(st.model.output_times(protocol), float)  # the record's own times (a body record may start before 0)
         seg, free, bounds, model = self.segments, self.free, self.bounds, st.model
         t_all, y_all = np.concatenate(ts), np.concatenate(ys)
 
@@ -242,13 +243,13 @@ class _Problem:
         self.res_jac = jax.jit(lambda u: (residual(u), jax.jacfwd(residual)(u)))
         self.res_jac_batch = jax.jit(jax.vmap(lambda u: (residual(u), jax.jacfwd(residual)(u))))
 
-    def _per_condition(self, x):  # (..., N) -> (..., n_segments)
+    def _per_segment(self, x):  # (..., N) -> (..., n_segments)
         return np.stack([np.sum(x[..., a:b], axis=-1) for a, b in self.segments], axis=-1)
 
     def objective(self, u, r):
         """−log posterior (up to a constant) at u (..., n) with residuals r (..., N)."""
-        n = self._per_condition(np.broadcast_to(self.weights, r.shape))
-        rss = np.maximum(self._per_condition(self.weights * r * r), 1e-300)
+        n = self._per_segment(np.broadcast_to(self.weights, r.shape))
+        rss = np.maximum(self._per_segment(self.weights * r * r), 1e-300)
         nll = np.sum(n / 2 * np.log(rss / n), axis=-1)
         prior = np.sum(np.logaddexp(0, u) + np.logaddexp(0, -u), axis=-1)  # −log σ(u) − log(1−σ(u))
         return nll + prior
@@ -256,8 +257,8 @@ class _Problem:
     def normal_equations(self, u, r, J):
         """Gradient and Gauss–Newton precision of the objective at u (single point or batch)."""
         w = np.broadcast_to(self.weights, r.shape)
-        n = self._per_condition(w)
-        rss = np.maximum(self._per_condition(w * r * r), 1e-300)
+        n = self._per_segment(w)
+        rss = np.maximum(self._per_segment(w * r * r), 1e-300)
         inv_var = n / rss  # 1/σ_c²
         ws = w * np.concatenate([np.repeat(inv_var[..., k:k + 1], b - a, axis=-1)
                                  for k, (a, b) in enumerate(self.segments)], axis=-1)
@@ -425,7 +426,7 @@ def _bootstrap(prob: _Problem, u_map, n, seed, level, value):
     weights = counts[:, index].astype(float)  # (n, N)
     # a resample that drops every sample of a condition cannot happen (each subject has all of them),
     # but a condition some subjects lack could be emptied: keep such resamples out
-    ok = np.all(prob._per_condition(weights) > 0, axis=1)
+    ok = np.all(prob._per_segment(weights) > 0, axis=1)
     weights = weights[ok]
     base = prob.weights
     prob.weights = weights

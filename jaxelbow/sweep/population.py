@@ -6,7 +6,7 @@ What is sampled, how it becomes parameters and what is summarised is the model's
 ``distribution``, ``subjects``, ``controls`` and ``params``, its scalar ``outputs`` and its
 ``corridor_channels``. This module runs any design through one pipeline.
 
-Variance shares: first-order Sobol indices of two groups of inputs, anthropometry X = (H, m_fh)
+Variance shares: first-order Sobol indices of two groups of inputs, anthropometry X (the elbow: H, m_fh)
 and control Z, by pick-freeze with three runs of N (so 3 N simulations per condition). Draw two
 independent samples A = (X_A, Z_A) and B = (X_B, Z_B); AB = (X_B, Z_A). With f the scalar output
 (the elbow's peak hand drop, say) and V the pooled variance of f(A) and f(B):
@@ -96,6 +96,8 @@ def run_population(conditions, opts: PopulationOptions = PopulationOptions(), re
 
     m = get_model(model) if isinstance(model, str) else model
     design = m.population
+    if design is None:
+        raise InputError(f"model {m.name!r} has no population design (its population member is None)")
     for cond, ref in (references or {}).items():
         missing = [ch for ch in ref.channel_names if ch not in design.corridor_channels]
         if missing:
@@ -243,6 +245,9 @@ def plot_body_population(path, results: dict, *, scenario: str = "", references:
 
     from .._io import atomic_path
 
+    from ..model import get_model
+
+    outputs = get_model("body").population.outputs  # the scalar output whose variance each panel states
     conds = list(results["conditions"])
     chans = list(results["conditions"][conds[0]]["corridors"])
     fig, axes = plt.subplots(len(conds), len(chans), figsize=(4.6 * len(chans), 3.3 * len(conds)), squeeze=False,
@@ -262,8 +267,7 @@ def plot_body_population(path, results: dict, *, scenario: str = "", references:
             ref = None if references is None else references.get(cond)
             if ref is not None and ch in ref.channel_names:
                 ax.plot(ref.time * 1e3, ref.channel(ch).mean * scale, color="k", lw=1.6, ls="--", label="test")
-            name = {"head_x": "head_x_peak_mm", "t1_x": "t1_x_peak_mm", "head_pitch": "head_pitch_peak_deg"}[ch]
-            sh = e["shares"][name]
+            sh = e["shares"][next(name for name, channel, _, _ in outputs if channel == ch)]
             extra = f"; CORA vs test {e['cora_vs_test']:.3f}" if ref is not None and c == 0 else ""
             ax.set_title(f"{cond}: {label}\npeak variance: anthropometry {sh['anthropometry']:.0%}, "
                          f"control {sh['control']:.0%}{extra}", fontsize=9)
