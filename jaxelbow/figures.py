@@ -173,6 +173,7 @@ def plot_simulation_vs_test(path, simulations: Mapping, corridors: Mapping, cora
                 score += f" (paper, vs its volunteers: {float(paper_cora[cond]):.3f})"  # context, not comparable
             head += "\n" + score
         ax.set_title(head, fontsize=10)
-        ax.legend(loc="lower right", fontsize=8)
+    # one legend below the panels, off every curve (in a panel it covered the late response)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=4, fontsize=9)
     _finish(fig, axes, path)
     return fig

@@ -159,7 +159,7 @@ def wrap_comments(lines) -> list[str]:
     out = []
     for line in lines:
         if line.startswith("$ ") and len(line) > 80:
-            out += ["$ " + part for part in textwrap.wrap(line[2:], 78)]
+            out += ["$ " + part for part in textwrap.wrap(line[2:], 78, break_on_hyphens=False)]
         else:
             out.append(line)
     return out

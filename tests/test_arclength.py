@@ -48,9 +48,10 @@ def test_corridors_command_arcgen_writes_both_and_refuses_bad_options(tmp_path, 
     from jaxelbow.cli import main
 
     write_responses(tmp_path / "responses.csv", _responses())
-    out, arc = tmp_path / "c.csv", tmp_path / "arc.csv"
+    out = tmp_path / "c.csv"
+    arc = tmp_path / "corridors_arcgen.csv"  # not named: it goes beside --out, not into the current folder
     rc = main(["corridors", "--data", str(tmp_path / "responses.csv"), "--out", str(out), "--method", "arcgen",
-               "--arc-out", str(arc), "--arc-points", "40", "--arc-resolution", "40", "--grid-dt", "0.01",
+               "--arc-points", "40", "--arc-resolution", "40", "--grid-dt", "0.01",
                "--plot", str(tmp_path / "both.png")])
     assert rc == 0, capsys.readouterr().err
     import pandas as pd

@@ -10,6 +10,7 @@ import pytest
 CASES = [
     (["fit", "--data", "{tmp}/nope"], "--data {tmp}/nope: no such file or folder"),
     (["fit", "--out", "/proc/jaxelbow-test"], "--out /proc/jaxelbow-test"),
+    (["fit", "--starts", "0", "--out", "{tmp}/o"], "--starts 0 must be >= 1"),  # one line, no progress line before it
     (["select", "--data", "{tmp}/nope"], "--data {tmp}/nope: no such file or folder"),
     (["population", "--reference", "{tmp}/nope"], "--reference {tmp}/nope: no such file or folder"),
     (["report", "--fit", "{tmp}/nope.json", "--out", "{tmp}/r.html"], "--fit {tmp}/nope.json: no such file or folder"),

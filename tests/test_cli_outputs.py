@@ -171,6 +171,8 @@ def test_corridors_default_goes_to_cwd_not_the_shipped_data(work, capsys):
     assert snapshot(resources.data_dir()) == before
     assert (work / "corridors.csv").is_file()
     assert "corridors  corridors.csv" in capsys.readouterr().out
+    assert run(["corridors", "--out", "default.csv"]) == 0  # without --data: the shipped data, as `fit` reads them
+    assert (work / "default.csv").read_text() == (work / "corridors.csv").read_text()
 
 
 def test_corridors_default_is_refused_inside_the_input_folder(work, capsys, monkeypatch):

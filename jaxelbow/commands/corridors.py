@@ -17,9 +17,10 @@ def register(sub) -> None:
         "(mean +/- 1 SD) and outer (mean +/- 2 SD) corridors. By default the grid covers the record 0-1000 ms "
         "cut to every trial's own time range (no extrapolation); --t-start/--t-end set it explicitly.",
     )
-    p.add_argument("--data", required=True, metavar="DIR|CSV",
+    p.add_argument("--data", metavar="DIR|CSV",
                    help="a responses CSV (subject, condition, trial, time_s, hand_y_mm) or a folder holding one "
-                   "responses*.csv, or a folder of ISO-MME tests (with --mapping/--channel; docs/formats.md)")
+                   "responses*.csv, or a folder of ISO-MME tests (with --mapping/--channel; docs/formats.md); "
+                   "default: the shipped SYNTHETIC virtual volunteers, as for `jaxelbow fit`")
     p.add_argument("--out", metavar="CSV", help="write the corridors CSV here (default: ./corridors.csv in the current "
                    "folder; never into the data folder unless named here)")
     p.add_argument("--plot", metavar="FIG", help="also write a Fig. 3 style figure (PNG/PDF/SVG)")
@@ -33,7 +34,7 @@ def register(sub) -> None:
                    "of ARCGen (Hartlen & Cronin 2022; the optional GPL package: pip install 'jaxelbow[arcgen]'), "
                    "written to --arc-out; CORA keeps rating against the time-based corridors")
     p.add_argument("--arc-out", metavar="CSV", help="with --method arcgen: the arc-length corridors CSV (default: "
-                   "./corridors_arcgen.csv)")
+                   "corridors_arcgen.csv beside --out, or in the current folder)")
     p.add_argument("--arc-points", type=int, default=250, help="ARCGen resampling points (default 250)")
     p.add_argument("--arc-resolution", type=int, default=250, help="ARCGen corridor grid resolution (default 250)")
     from ._common import add_isomme_args
@@ -48,17 +49,22 @@ def run(args: argparse.Namespace) -> int:
     from ..dataset import condition_corridors, find_responses, is_synthetic, write_corridors
     from ..errors import InputError
     from ..isomme import is_isomme
+    from ..resources import default_dataset
     from ._common import check_figure_path, check_output_path, load_responses
 
-    iso = is_isomme(args.data)
-    src = Path(args.data) if iso else find_responses(args.data)
+    data = args.data if args.data is not None else default_dataset()  # the shipped data, as `fit` finds them
+    iso = is_isomme(data)
+    src = Path(data) if iso else find_responses(data)
     # outputs first, before any work; a default never lands in the data folder or the shipped data
     out = check_output_path(args.out or "corridors.csv", "--out", explicit=args.out is not None,
                             inputs=[src if iso else src.parent])
     arc_out = None
     if args.method == "arcgen":
-        arc_out = check_output_path(args.arc_out or "corridors_arcgen.csv", "--arc-out",
-                                    explicit=args.arc_out is not None, inputs=[src if iso else src.parent])
+        # every file it writes goes beside --out when --out is given
+        default_arc = out.with_name("corridors_arcgen.csv") if args.out is not None else Path("corridors_arcgen.csv")
+        arc_out = check_output_path(args.arc_out or default_arc, "--arc-out",  # beside a named --out: its folder was chosen
+                                    explicit=args.arc_out is not None or args.out is not None,
+                                    inputs=[src if iso else src.parent])
         if arc_out.resolve() == out.resolve():
             raise InputError(f"--arc-out {arc_out} is the --out file")
         from ..arclength import _arcgen

@@ -105,6 +105,11 @@ def run(args: argparse.Namespace) -> int:
         check_output_path(out_dir / "fit.png", "--out")
     if not (0 < args.level < 1):
         raise InputError(f"--level {args.level!r} must lie between 0 and 1")
+    for name, v in (("--starts", args.starts), ("--steps", args.steps)):  # before any output
+        if v < 1:
+            raise InputError(f"{name} {v!r} must be >= 1")
+    if not (args.learning_rate > 0 and args.learning_rate < float("inf")):
+        raise InputError(f"--learning-rate {args.learning_rate!r} must be finite and > 0")
     from ..fit.uncertainty import MAX_BOOTSTRAP
 
     if not 0 <= args.bootstrap <= MAX_BOOTSTRAP:

@@ -104,5 +104,6 @@ def validate_params(params: ElbowParams, *, max_latency: float | None = None, dt
         if (lat > max_latency + 1e-12).any():
             raise InputError(
                 f"parameter latency={float(lat.max())!r} s exceeds the protocol's max_latency={max_latency!r} s "
-                "(the delay buffer length; raise Protocol.max_latency)"
+                "(the delay buffer length; raise it: --protocol max_latency=S on the command line, "
+                "Protocol(max_latency=S) in Python)"
             )

@@ -158,6 +158,14 @@ def run_population(conditions, opts: PopulationOptions = PopulationOptions(), re
     return results
 
 
+def _shares(sh: dict) -> str:
+    """The variance shares as a figure says them: first-order anthropometry and control, and the
+    interaction (the rest), so that the three add up to 100 % (estimates: one may come out slightly
+    negative at small N)."""
+    pct = {k: f"{round(sh[k], 2) + 0.0:.0%}" for k in ("anthropometry", "control", "interaction")}  # no "-0%"
+    return f"anthropometry {pct['anthropometry']}, control {pct['control']} (first-order), interaction {pct['interaction']}"
+
+
 def _score(reference, predicted) -> float:
     """Exact CORA (float64) of the predicted means (``{channel: Corridor}``) against the test: its
     corridor bands where every channel has them (the elbow's test corridors), else its mean traces
@@ -203,14 +211,12 @@ def plot_population(path, results: dict, corridors: dict | None, *, reference_la
         ax.plot(tm, p.inner_upper * 1e3, color="C0", ls="--", lw=1)
         ax.plot(tm, p.outer_lower * 1e3, color="C1", ls=":", lw=1.2, label="predicted ± 2 SD")
         ax.plot(tm, p.outer_upper * 1e3, color="C1", ls=":", lw=1.2)
-        title = CONDITION_LABELS[cond]
-        sub = e.get("subtitle", "")
+        lines = [CONDITION_LABELS[cond]] + ([e["subtitle"]] if e.get("subtitle") else [])
         if "shares" in e:
-            sh = e["shares"]["peak_mm"]
-            sub = f"peak-drop variance: anthropometry {sh['anthropometry']:.0%}, control {sh['control']:.0%}"
+            lines.append("peak-drop variance: " + _shares(e["shares"]["peak_mm"]))
         if "cora_vs_test" in e:
-            sub += f"; CORA(pred. mean) {e['cora_vs_test']:.3f}"
-        ax.set_title(f"{title}\n{sub}", fontsize=9)
+            lines.append(f"CORA of the predicted mean {e['cora_vs_test']:.3f}")
+        ax.set_title("\n".join(lines), fontsize=9)
         ax.axhline(0, color="0.6", lw=0.6)
         ax.grid(alpha=0.3)
     for ax in axes[-1]:
@@ -269,8 +275,7 @@ def plot_body_population(path, results: dict, *, scenario: str = "", references:
                 ax.plot(ref.time * 1e3, ref.channel(ch).mean * scale, color="k", lw=1.6, ls="--", label="test")
             sh = e["shares"][next(name for name, channel, _, _ in outputs if channel == ch)]
             extra = f"; CORA vs test {e['cora_vs_test']:.3f}" if ref is not None and c == 0 else ""
-            ax.set_title(f"{cond}: {label}\npeak variance: anthropometry {sh['anthropometry']:.0%}, "
-                         f"control {sh['control']:.0%}{extra}", fontsize=9)
+            ax.set_title(f"{cond}: {label}\npeak variance: {_shares(sh)}{extra}", fontsize=9)
             ax.set_ylabel(f"{label} [{unit}]")
             ax.grid(alpha=0.3)
     for ax in axes[-1]:
