@@ -162,8 +162,9 @@ class Uncertainty:
         return {
             "method": "laplace",
             "level": self.level,
-            "likelihood": "Gaussian, independent samples as recorded, one noise SD per segment (condition, or condition "
-                          "and channel; estimated)",
+            "likelihood": "Gaussian, independent samples as recorded, one noise SD per "
+                          + ("condition and channel" if any("/" in k for k in self.noise_sd) else "condition")
+                          + " (estimated)",
             "prior": "uniform on the bounds in the fit's search coordinates (log scale for positive lower bounds)",
             "map": self.map_values,
             "intervals": {k: list(v) for k, v in self.intervals.items()},
