@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._io import progress as _progress
+from ._io import write_csv
 from .errors import InputError
 
 __all__ = ["ArcCorridor", "arcgen_corridors", "write_arc_corridors", "ARC_COLUMNS"]
@@ -59,12 +61,13 @@ def _arcgen():
 
 def arcgen_corridors(responses, *, grid_dt: float = 0.001, average_trials: bool = True, n_points: int = 250,
                      resolution: int = 250, warp_points: int = 2, conditions=None, t_start: float | None = None,
-                     t_end: float | None = None) -> dict[str, ArcCorridor]:
+                     t_end: float | None = None, progress: bool = False) -> dict[str, ArcCorridor]:
     """``{condition: ArcCorridor}`` of a :class:`~jaxelbow.dataset.ResponseSet` (module docstring).
 
     ``n_points``: ARCGen's ``nResamplePoints``; ``resolution``: its ``CorridorRes`` (the marching
     squares grid); ``warp_points``: its ``nWarpCtrlPts`` (0: no registration); ``t_start``/``t_end``:
-    the signals' time window, as for :func:`jaxelbow.dataset.condition_corridors`."""
+    the signals' time window, as for :func:`jaxelbow.dataset.condition_corridors`; ``progress``: a
+    progress display on stderr, one step per corridor (ARCGen takes up to minutes a condition)."""
     from .dataset import condition_corridors, resample_trials
 
     arcgen = _arcgen()
@@ -73,6 +76,7 @@ def arcgen_corridors(responses, *, grid_dt: float = 0.001, average_trials: bool 
             raise InputError(f"ARCGen {name}={v!r} must be an integer >= 20")
     conds = responses.conditions() if conditions is None else list(conditions)
     out = {}
+    bar = _progress(total=2 * len(conds), desc="ARCGen corridors", unit="corridor", enabled=progress)
     for cond in conds:
         grid = condition_corridors(responses.subset(conditions=[cond]), grid_dt=grid_dt, t_start=t_start,
                                    t_end=t_end)[cond][0].time
@@ -99,15 +103,15 @@ def arcgen_corridors(responses, *, grid_dt: float = 0.001, average_trials: bool 
                 raise InputError(f"ARCGen failed on {cond} ({type(exc).__name__}: {msg}); a larger resolution or "
                                  "n_points often helps") from None
             sides[k] = (np.asarray(a, float) * to_si, np.asarray(b, float) * to_si)
+            bar.update(1)
         out[cond] = ArcCorridor(np.asarray(avg, float) * to_si, sides[1], sides[2], len(curves))
+    bar.close()
     return out
 
 
 def write_arc_corridors(path, arcs: Mapping[str, ArcCorridor]) -> None:
     """The tidy CSV ``condition,curve,point,time_s,hand_y_mm`` (curve: ``average``, ``inner_a``,
     ``inner_b`` (the two sides of the 1 SD corridor), ``outer_a``, ``outer_b`` (2 SD)), atomically."""
-    from ._io import write_csv
-
     rows = []
     for cond, a in arcs.items():
         for curve in ArcCorridor.CURVES:

@@ -37,6 +37,8 @@ def register(sub) -> None:
                    "corridors_arcgen.csv beside --out, or in the current folder)")
     p.add_argument("--arc-points", type=int, default=250, help="ARCGen resampling points (default 250)")
     p.add_argument("--arc-resolution", type=int, default=250, help="ARCGen corridor grid resolution (default 250)")
+    p.add_argument("--no-progress", action="store_true", help="no progress display for the ARCGen corridors (on a "
+                   "terminal: a bar on stderr; redirected: a line per tenth)")
     from ._common import add_isomme_args
 
     add_isomme_args(p)
@@ -83,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
 
         arcs = arcgen_corridors(responses, grid_dt=args.grid_dt, average_trials=not args.pool_trials,
                                 n_points=args.arc_points, resolution=args.arc_resolution, t_start=args.t_start,
-                                t_end=args.t_end)
+                                t_end=args.t_end, progress=not args.no_progress)
     write_corridors(out, corridors)
     if arcs is not None:
         write_arc_corridors(arc_out, arcs)

@@ -158,12 +158,12 @@ def run_population(conditions, opts: PopulationOptions = PopulationOptions(), re
     return results
 
 
-def _shares(sh: dict) -> str:
-    """The variance shares as a figure says them: first-order anthropometry and control, and the
-    interaction (the rest), so that the three add up to 100 % (estimates: one may come out slightly
-    negative at small N)."""
+def _shares(sh: dict) -> tuple[str, str]:
+    """The variance shares as a figure says them, in two parts: the first-order shares of
+    anthropometry and control, and the interaction (the rest), so that the three add up to 100 %
+    (estimates: one may come out slightly negative at small N)."""
     pct = {k: f"{round(sh[k], 2) + 0.0:.0%}" for k in ("anthropometry", "control", "interaction")}  # no "-0%"
-    return f"anthropometry {pct['anthropometry']}, control {pct['control']} (first-order), interaction {pct['interaction']}"
+    return f"anthropometry {pct['anthropometry']}, control {pct['control']} (first-order)", f"interaction {pct['interaction']}"
 
 
 def _score(reference, predicted) -> float:
@@ -213,7 +213,7 @@ def plot_population(path, results: dict, corridors: dict | None, *, reference_la
         ax.plot(tm, p.outer_upper * 1e3, color="C1", ls=":", lw=1.2)
         lines = [CONDITION_LABELS[cond]] + ([e["subtitle"]] if e.get("subtitle") else [])
         if "shares" in e:
-            lines.append("peak-drop variance: " + _shares(e["shares"]["peak_mm"]))
+            lines.append("peak-drop variance: " + ", ".join(_shares(e["shares"]["peak_mm"])))
         if "cora_vs_test" in e:
             lines.append(f"CORA of the predicted mean {e['cora_vs_test']:.3f}")
         ax.set_title("\n".join(lines), fontsize=9)
@@ -275,7 +275,8 @@ def plot_body_population(path, results: dict, *, scenario: str = "", references:
                 ax.plot(ref.time * 1e3, ref.channel(ch).mean * scale, color="k", lw=1.6, ls="--", label="test")
             sh = e["shares"][next(name for name, channel, _, _ in outputs if channel == ch)]
             extra = f"; CORA vs test {e['cora_vs_test']:.3f}" if ref is not None and c == 0 else ""
-            ax.set_title(f"{cond}: {label}\npeak variance: {_shares(sh)}{extra}", fontsize=9)
+            first, rest = _shares(sh)  # the body's panels are narrow: one part a line
+            ax.set_title(f"{cond}: {label}\npeak variance: {first}\n{rest}{extra}", fontsize=9)
             ax.set_ylabel(f"{label} [{unit}]")
             ax.grid(alpha=0.3)
     for ax in axes[-1]:
