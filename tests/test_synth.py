@@ -142,3 +142,20 @@ def test_command_writes_the_labelled_files(tmp_path, capsys, shipped):
     assert main(["synth", "--generator", "pid", "--out", str(pid_out), "--no-calibrate", "--no-plots"]) == 0
     assert (pid_out / synth.TRUTH_FILE).is_file() and not (pid_out / synth_muscle.TRUTH_FILE).exists()
     assert json.loads((pid_out / synth.SETTINGS_FILE).read_text())["generator"] == "pid"
+
+
+def test_command_defaults_to_the_shipped_calibration(tmp_path, capsys):
+    """Without --settings or --calibrate the muscle generator takes the shipped calibration and prints
+    its stored checks (labelled as such) instead of recalibrating for about 20 minutes: the default
+    seed reproduces the shipped responses byte for byte."""
+    out = tmp_path / "vv"
+    assert main(["synth", "--out", str(out), "--no-plots"]) == 0
+    text = capsys.readouterr().out
+    assert "using the shipped calibration" in text and "stored check over its 64 calibration seeds" in text
+    assert (out / synth.RESPONSES_FILE).read_text() == (VV / synth.RESPONSES_FILE).read_text()
+    check = json.loads((out / synth.SETTINGS_FILE).read_text())["calibration_check"]
+    shipped = json.loads((VV / synth.SETTINGS_FILE).read_text())["calibration_check"]
+    assert check["source"].startswith("the shipped calibration's stored checks")
+    assert check["calibration_seeds"] == shipped["calibration_seeds"] and check["held_out_seeds"] == shipped["held_out_seeds"]
+    assert main(["synth", "--out", str(tmp_path / "x"), "--calibrate", "--no-calibrate"]) == 2
+    assert "give --calibrate or --no-calibrate, not both" in capsys.readouterr().err

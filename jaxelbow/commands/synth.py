@@ -38,6 +38,10 @@ def register(sub) -> None:
     p.add_argument("--settings", metavar="FILE", help="start from the settings of a settings.json (its seed is "
                    "replaced by --seed; its trial_scale by calibration unless --no-calibrate)")
     p.add_argument("--no-calibrate", action="store_true", help="use the trial_scale as given, do not calibrate")
+    p.add_argument("--calibrate", action="store_true",
+                   help="muscle generator without --settings: recalibrate the trial variation and recompute both checks "
+                   "(about 20 minutes on 2 cores); default: the shipped calibration (data/virtual_volunteers/"
+                   "settings.json) and its stored checks")
     p.add_argument("--tolerance", type=float, default=0.01,
                    help="calibration: largest |achieved - paper| of a condition's mean intra-subject CORA (default 0.01)")
     p.add_argument("--no-plots", action="store_true", help="do not write the figures")
@@ -115,8 +119,20 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError(f"--calibrate-response {args.calibrate_response} must be >= 0")
     if args.calibrate_response and not muscle:
         raise InputError("--calibrate-response applies to --generator muscle only")
+    if args.calibrate and args.no_calibrate:
+        raise InputError("give --calibrate or --no-calibrate, not both")
     settings_cls = synth_muscle.MuscleSettings if muscle else synth.SynthSettings
     settings = settings_cls()
+    # the muscle generator's default: the shipped calibration and its stored checks (no 20-minute recalibration)
+    shipped = muscle and args.settings is None and not args.calibrate
+    stored = None
+    if shipped:
+        from ..resources import default_dataset
+
+        args.settings = str(default_dataset() / synth.SETTINGS_FILE)
+        stored = json.loads(Path(args.settings).read_text()).get("calibration_check")
+        print(f"using the shipped calibration ({args.settings}); --calibrate recalibrates (about 20 minutes)")
+    calibrate = not (shipped or args.no_calibrate)
     if args.settings:
         try:
             doc = json.loads(Path(args.settings).read_text())
@@ -135,7 +151,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.calibrate_response:
         print(f"calibrating the neural control to the paper's model from {args.calibrate_response} start(s) ...")
         settings = synth_muscle.calibrate_response(settings, starts=args.calibrate_response, seed=args.seed, log=log)
-    if not args.no_calibrate:
+    if calibrate:
         if muscle:
             print(f"calibrating the trial variation over {args.calibration_seeds} seeds from {args.seed} "
                   f"(tolerance {args.tolerance}) ...")
@@ -148,14 +164,17 @@ def _run(args: argparse.Namespace) -> int:
     if muscle:
         from .._io import progress as progress_bar
 
-        print(f"checking the calibration: {args.calibration_seeds} calibration seeds and {args.calibration_seeds} "
-              "held-out seeds ...")
-        reference = synth_muscle.reference_peaks()
-        report = synth_muscle.calibration_report(
-            synth_muscle.generate_many(settings, n_seeds=args.calibration_seeds), reference)
-        held_out = synth_muscle.calibration_report(synth_muscle.generate_many(
-            dataclasses.replace(settings, seed=settings.seed + HELD_OUT_OFFSET), n_seeds=args.calibration_seeds),
-            reference)
+        if stored is not None:  # the shipped calibration's checks, as stored with it
+            report, held_out = stored["calibration_seeds"], stored["held_out_seeds"]
+        else:
+            print(f"checking the calibration: {args.calibration_seeds} calibration seeds and {args.calibration_seeds} "
+                  "held-out seeds ...")
+            reference = synth_muscle.reference_peaks()
+            report = synth_muscle.calibration_report(
+                synth_muscle.generate_many(settings, n_seeds=args.calibration_seeds), reference)
+            held_out = synth_muscle.calibration_report(synth_muscle.generate_many(
+                dataclasses.replace(settings, seed=settings.seed + HELD_OUT_OFFSET), n_seeds=args.calibration_seeds),
+                reference)
         with progress_bar(total=100, desc="muscle-driven arms", unit="%") as bar:
             last = [0]
 
@@ -211,7 +230,7 @@ def _run(args: argparse.Namespace) -> int:
 
     extra = {
         "jaxelbow_version": __version__,
-        "calibrated": not args.no_calibrate,
+        "calibrated": calibrate or shipped,
         "calibration": {"targets_paper_table2_mean": dict(PAPER_INTRA_SUBJECT_CORA_MEAN), "tolerance": args.tolerance,
                         "achieved_mean_intra_subject_cora": achieved,
                         "method": "CORA of trial 2 vs trial 1 (jaxelbow.metrics.intra_subject_table), both resampled "
@@ -222,12 +241,14 @@ def _run(args: argparse.Namespace) -> int:
         "notes": gen.__doc__.split("\n\n")[1:4],
     }
     extra["generator"] = args.generator
-    if muscle and not args.no_calibrate:
+    if muscle and calibrate:
         extra["calibration"]["method"] += (f"; expected over seeds {settings.seed}-{settings.seed + args.calibration_seeds - 1}"
                                            " (mean of the per-seed means)")
     if muscle:
-        extra["calibration_check"] = {"calibration_seeds": report, "held_out_seeds": held_out,
-                                      "held_out_first_seed": settings.seed + HELD_OUT_OFFSET}
+        extra["calibration_check"] = ({**stored, "source": f"the shipped calibration's stored checks ({args.settings}), "
+                                       "not recomputed for this seed"} if stored is not None else
+                                      {"calibration_seeds": report, "held_out_seeds": held_out,
+                                       "held_out_first_seed": settings.seed + HELD_OUT_OFFSET})
     with atomic_write(out / synth.SETTINGS_FILE) as fh:
         fh.write(synth.settings_json(settings, extra))
     with atomic_write(out / "README.md") as fh:
@@ -245,7 +266,12 @@ def _run(args: argparse.Namespace) -> int:
     for c in CONDITIONS:
         print(f"  {c:<20} {achieved[c]:8.3f} {PAPER_INTRA_SUBJECT_CORA_MEAN[c]:7.3f} "
               f"{achieved[c] - PAPER_INTRA_SUBJECT_CORA_MEAN[c]:+7.3f}  {settings.trial_scale[c]:.4g}")
-    if muscle:
+    if muscle and stored is not None:
+        first = stored.get("held_out_first_seed")
+        _print_report(report, f"the shipped calibration's stored check over its {report['n_seeds']} calibration seeds")
+        _print_report(held_out, f"the shipped calibration's stored check over {held_out['n_seeds']} held-out seeds "
+                                f"(from {first})")
+    elif muscle:
         _print_report(report, f"expected over the {args.calibration_seeds} calibration seeds")
         _print_report(held_out, f"expected over {args.calibration_seeds} held-out seeds (from "
                                 f"{settings.seed + HELD_OUT_OFFSET})")
