@@ -180,3 +180,23 @@ def test_tree_engine_runs_without_importing_mjx():
         outs.append(r.stdout.split())
     assert outs[0][:2] == ["TreeModel", "False"], outs[0]
     assert outs[0][2] == outs[1][2]
+
+
+def test_summary_reports_lateral_peaks_and_roll_in_space():
+    """The summary's lateral peaks (J211 y, right positive) and rolls in space (about x) are the
+    signed values of largest magnitude, with their times, on outputs made up for the purpose."""
+    t = np.arange(5) * 0.1
+    pts = np.zeros((5, 4, 3))
+    pts[:, 0, 1] = [0.0, 0.05, -0.17, 0.02, 0.0]  # head: leans left (−y) most at 200 ms
+    pts[:, 1, 1] = [0.0, 0.01, 0.03, -0.02, 0.0]  # T1: right (+y) most at 200 ms
+    pts[:, 3, 1] = [0.0, 0.0, 0.0, 0.0, -0.004]  # pelvis
+    head, torso = np.zeros((5, 3)), np.zeros((5, 3))
+    head[:, 0] = np.radians([0, 10, -49, 5, 0])
+    torso[:, 0] = np.radians([0, 1, 2.6, -1, 0])
+    out = BodyOutputs(t, pts, head, torso, np.zeros((5, 30)), np.zeros((5, 30)), np.zeros(5))
+    s = summarize(out)
+    assert s["head_y_peak_mm"] == pytest.approx(-170.0) and s["head_y_peak_time_ms"] == 200.0
+    assert s["t1_y_peak_mm"] == pytest.approx(30.0) and s["t1_y_peak_time_ms"] == 200.0
+    assert s["pelvis_y_peak_mm"] == pytest.approx(-4.0) and s["pelvis_y_peak_time_ms"] == 400.0
+    assert s["head_roll_peak_deg"] == pytest.approx(-49.0) and s["torso_roll_peak_deg"] == pytest.approx(2.6)
+    assert "chest_y_peak_mm" not in s

@@ -49,6 +49,8 @@ STICK_SITES = ("grip_r", "grip_l", "toe_r", "toe_l", "head_cg")
 
 #: Output channels that follow a site (docs/channels.md): displacement relative to the vehicle, J211.
 CHANNEL_SITES = {"head": "head_cg", "t1": "t1", "chest": "upper_sternum", "pelvis": "h_point"}
+#: The sites whose lateral (J211 y) peak the summary reports.
+LATERAL_SITES = ("head", "t1", "pelvis")
 
 
 @dataclass(frozen=True)
@@ -548,8 +550,11 @@ ONSET_THRESHOLD_N_M = 1.0
 
 def summarize(out: BodyOutputs) -> dict:
     """Peak (largest forward excursion, positive forward), its time and the final value of the
-    channels, the peak forward head flexion, the peak belt force, and the onset time of each group's
-    active torque (:data:`ONSET_THRESHOLD_N_M`; None if it never exceeds it). mm, deg, ms, N; one set."""
+    channels; the lateral peaks of head, T1 and pelvis (SAE J211 y, right positive: the signed value
+    of largest magnitude, with its time); the peak forward head flexion; the head's and the thorax's
+    roll in space (about the vehicle's x axis, the signed value of largest magnitude); the peak belt
+    force; and the onset time of each group's active torque (:data:`ONSET_THRESHOLD_N_M`; None if it
+    never exceeds it). mm, deg, ms, N; one set."""
     from .builder import DOF_NAMES
     from .controller import dof_group_index
 
@@ -564,10 +569,21 @@ def summarize(out: BodyOutputs) -> dict:
         res[f"{name}_x_peak_mm"] = float(x[k] * 1e3)
         res[f"{name}_x_peak_time_ms"] = round(float(t[k] * 1e3), 6)
         res[f"{name}_x_final_mm"] = float(x[-1] * 1e3)
+    for i, name in enumerate(CHANNEL_SITES):
+        if name in LATERAL_SITES:
+            y = pts[:, i, 1]
+            k = int(np.argmax(np.abs(y)))
+            res[f"{name}_y_peak_mm"] = float(y[k] * 1e3)
+            res[f"{name}_y_peak_time_ms"] = round(float(t[k] * 1e3), 6)
     pitch = -np.asarray(out.head_angle)[:, 1]  # forward flexion positive (J211 y points right)
     k = int(np.argmax(pitch))
     res["head_pitch_peak_deg"] = float(np.degrees(pitch[k]))
     res["head_pitch_peak_time_ms"] = round(float(t[k] * 1e3), 6)
+    for name, angle in (("head", out.head_angle), ("torso", out.torso_angle)):
+        roll = np.asarray(angle)[:, 0]  # about J211 x (forward): positive rolls the right side down
+        k = int(np.argmax(np.abs(roll)))
+        res[f"{name}_roll_peak_deg"] = float(np.degrees(roll[k]))
+        res[f"{name}_roll_peak_time_ms"] = round(float(t[k] * 1e3), 6)
     res["belt_force_peak_n"] = float(np.max(np.asarray(out.belt_force)))
     tau = np.abs(np.asarray(out.active_torque))
     groups = dof_group_index(DOF_NAMES)

@@ -337,7 +337,11 @@ def run(args: argparse.Namespace) -> int:
           f"{args.height_m:g} m {args.body_mass_kg:g} kg {args.sex}")
     for region in ("head", "t1", "chest", "pelvis"):
         print(f"  {region:<7} forward peak {res[f'{region}_x_peak_mm']:7.1f} mm at {res[f'{region}_x_peak_time_ms']:6.0f} ms")
-    print(f"  head flexion peak {res['head_pitch_peak_deg']:.1f} deg; belt force peak {res['belt_force_peak_n']:.0f} N")
+    print("  lateral peak (J211 y, right +): " + ", ".join(
+        f"{r} {res[f'{r}_y_peak_mm']:+.1f} mm at {res[f'{r}_y_peak_time_ms']:.0f} ms" for r in ("head", "t1", "pelvis")))
+    print(f"  head flexion peak {res['head_pitch_peak_deg']:.1f} deg; roll in space (about x, right side down +): "
+          f"head {res['head_roll_peak_deg']:+.1f} deg, thorax {res['torso_roll_peak_deg']:+.1f} deg; belt force peak "
+          f"{res['belt_force_peak_n']:.0f} N")
     onset = ", ".join(f"{g} {'-' if v is None else f'{v:.0f}'}" for g, v in res["active_torque_onset_ms"].items())
     print(f"  active torque onset [ms]: {onset} (relaxed volunteers' muscles: ~100 ms after the onset of ~1 g "
           "sled braking, Ejima et al. 2007)")
