@@ -86,6 +86,11 @@ class Samples:
         return [k for k in self.data if self.condition_of(k) == condition]
 
 
+def _in_window(t, t0: float, t1: float):
+    """The samples of ``t`` inside a reference's scoring window [t0, t1] (with a 1e-12 s margin)."""
+    return (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+
+
 def samples_from_responses(responses, references: Mapping, *, channel: str = "hand_y") -> Samples:
     """The samples of ``responses`` (a :class:`jaxelbow.dataset.ResponseSet`) inside each
     reference's scoring window, as recorded (no resampling)."""
@@ -94,7 +99,7 @@ def samples_from_responses(responses, references: Mapping, *, channel: str = "ha
         t0, t1 = float(ref.time[0]), float(ref.time[-1])
         parts = []
         for i, ((s, cc, _), (t, y)) in enumerate((k, v) for k, v in responses.items() if k[1] == c):
-            keep = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+            keep = _in_window(t, t0, t1)
             n = int(keep.sum())
             parts.append((t[keep], y[keep], np.full(n, i), np.full(n, s)))
         t, y, trace, subj = (np.concatenate([p[k] for p in parts]) if parts else np.zeros(0) for k in range(4))
@@ -118,11 +123,11 @@ def samples_from_traces(traces: Mapping, references: Mapping, *, source: str = "
             if ch not in traces[c]:
                 raise InputError(f"{source}: {c} has no {ch} trace")
             t, y = (np.asarray(a, float) for a in traces[c][ch])
-            keep = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
-            if int(keep.sum()) < 3:
-                raise InputError(f"{source}: {c} {ch} has {int(keep.sum())} samples inside its scoring window "
-                                 f"[{t0:.4g}, {t1:.4g}] s; intervals need at least 3")
+            keep = _in_window(t, t0, t1)
             n = int(keep.sum())
+            if n < 3:
+                raise InputError(f"{source}: {c} {ch} has {n} samples inside its scoring window "
+                                 f"[{t0:.4g}, {t1:.4g}] s; intervals need at least 3")
             key = f"{c}/{ch}"
             out[key] = (ch, t[keep], y[keep], np.full(n, j), np.zeros(n, int))
             conds[key] = c
