@@ -69,104 +69,96 @@ def _table(header, rows, left: int = 1) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
-def _responses(fit: dict, fit_path: Path, data):
-    """(source, ResponseSet, note): the data of ``fit.json`` or ``data``, read as the fit read them."""
-    from .fit.report import file_sha256
-    from .readers import load_responses
-
-    d = fit["data"]
-    reader = d.get("reader") or {"format": "csv"}
-    src = data if data is not None else d.get("source")
-    if not src:
-        raise InputError(f"--fit {fit_path}: data.source is empty; give --data")
-    p = Path(src)
-    if not p.is_absolute() and not p.exists() and (fit_path.parent / p).exists():
-        p = fit_path.parent / p  # a relative source, read from beside fit.json
-    if not p.exists():
-        raise InputError(f"{'--data' if data is not None else 'data.source'} {src}: not found"
-                         + ("" if data is not None else "; point --data at the responses"))
-    options = {} if reader.get("format", "csv") == "csv" else {
-        "mapping": reader.get("mapping"), "channel": reader.get("channel"), "point": reader.get("point", "grip"),
-        "t0": reader.get("t0"), "cfc": reader.get("cfc")}
-    source, responses = load_responses(p, "--data", **options)
-    note = None
-    if d.get("sha256") and file_sha256(source) != d["sha256"]:
-        note = (f"the data at {source} differ from those the fit read (sha256 {d['sha256'][:12]}...): the scores "
-                "below rate the fitted model against these data, not the fit's")
-    return source, responses, note
+def _display(unit: str):
+    """(scale, unit) in which a channel of SI ``unit`` is drawn and tabulated."""
+    return {"m": (1e3, "mm"), "rad": (180.0 / np.pi, "deg")}.get(unit, (1.0, unit))
 
 
-def _condition_figure(cond, ref, t, y, responses, label):
+def _condition_figure(cond, ref, t, y, traces, label, model):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .elbow.presets import CONDITION_LABELS
-
-    fig, ax = plt.subplots(figsize=(7.5, 3.8), constrained_layout=True)
-    for (s, c, tr), (tt, yy) in responses.items():
-        if c == cond:
-            ax.plot(np.asarray(tt) * 1e3, np.asarray(yy) * 1e3, color="0.75", lw=0.7, zorder=1)
-    ax.plot([], [], color="0.75", lw=0.7, label="test trials")
-    ch = ref.channels[0]
-    rt = ref.time * 1e3
-    if ch.corridor is not None:
-        ax.fill_between(rt, np.asarray(ch.corridor.outer_lower) * 1e3, np.asarray(ch.corridor.outer_upper) * 1e3,
-                        color="C0", alpha=0.12, label="test mean ±2 SD", zorder=2)
-        ax.fill_between(rt, np.asarray(ch.corridor.inner_lower) * 1e3, np.asarray(ch.corridor.inner_upper) * 1e3,
-                        color="C0", alpha=0.25, label="test mean ±1 SD", zorder=2)
-    ax.plot(rt, np.asarray(ch.mean) * 1e3, color="k", lw=1.6, label="test mean", zorder=3)
-    ax.plot(t * 1e3, y * 1e3, color="C3", lw=1.6, ls="--", label="fitted model", zorder=4)
-    ax.set_xlabel("time after the cut [ms]")
-    ax.set_ylabel("hand vertical displacement [mm]")
-    ax.set_title(CONDITION_LABELS.get(cond, cond) + (f"  ({label})" if label else ""), fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    n = len(ref.channels)
+    fig, axes = plt.subplots(1, n, figsize=(7.5 if n == 1 else 4.6 * n, 3.8), constrained_layout=True, squeeze=False)
+    several = sum(1 for ch, _, _ in traces if ch == ref.channels[0].name) > 1
+    for ax, ch in zip(axes[0], ref.channels):
+        scale, unit = _display(model.channel_units[ch.name])
+        if several:  # individual trials behind the mean (one trace per channel is the mean itself)
+            for name, tt, yy in traces:
+                if name == ch.name:
+                    ax.plot(np.asarray(tt) * 1e3, np.asarray(yy) * scale, color="0.75", lw=0.7, zorder=1)
+            ax.plot([], [], color="0.75", lw=0.7, label="test trials")
+        rt = ref.time * 1e3
+        if ch.corridor is not None:
+            ax.fill_between(rt, np.asarray(ch.corridor.outer_lower) * scale, np.asarray(ch.corridor.outer_upper) * scale,
+                            color="C0", alpha=0.12, label="test mean ±2 SD", zorder=2)
+            ax.fill_between(rt, np.asarray(ch.corridor.inner_lower) * scale, np.asarray(ch.corridor.inner_upper) * scale,
+                            color="C0", alpha=0.25, label="test mean ±1 SD", zorder=2)
+        ax.plot(rt, np.asarray(ch.mean) * scale, color="k", lw=1.6, marker=None if several else ".", ms=4,
+                label="test mean" if several else "test", zorder=3)
+        ax.plot(t * 1e3, y[ch.name] * scale, color="C3", lw=1.6, ls="--", label="fitted model", zorder=4)
+        ax.set_xlabel("time after the onset [ms]")
+        ax.set_ylabel(f"{ch.name} [{unit}]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+        if n > 1:
+            ax.set_title(ch.name, fontsize=10)
+    fig.suptitle(model.condition_labels.get(cond, cond) + (f"  ({label})" if label else ""), fontsize=10)
     return _png(fig)
 
 
 def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
-    """(HTML text, the recomputed scores ``{condition: {"cora": {...}, "iso18571": {...}}}``)."""
+    """(HTML text, the recomputed scores ``{condition: {"cora": {...}, "iso18571": {...}}}``) of a
+    fit.json of any registered model (its ``fit_setup`` rebuilds what was simulated)."""
     import jax
 
-    from .elbow.model import ELBOW
-    from .reference import iso_score, references_from_responses, score
+    from .fit.report import file_sha256, read_fit_json, replay_params, replay_setup
+    from .model import get_model
+    from .readers import fit_references
+    from .reference import iso_score, score
 
     fit_path = Path(fit_path)
-    from .fit.report import read_fit_json, replay_params, replay_setup
-
-    fit = read_fit_json(fit_path)
+    fit = read_fit_json(fit_path, model=None)
+    model = get_model(fit.get("model", "elbow"))
     subject, protocol = replay_setup(fit, fit_path)
     sweep_html = _sweep_section(sweep) if sweep is not None else ""  # a bad sweep file fails before any work
-    source, responses, data_note = _responses(fit, fit_path, data)
     conds = list(fit["parameters"])
     for c in conds:
-        ELBOW.preset(c)  # an unknown condition: one line
-    refs = references_from_responses(responses, protocol, conditions=conds, mode=fit["objective"])
+        model.preset(c)  # an unknown condition: one line
+    fd = fit_references(fit, fit_path, protocol, data=data)
+    data_note = None
+    if fit["data"].get("sha256") and file_sha256(fd.source) != fit["data"]["sha256"]:
+        data_note = (f"the data at {fd.source} differ from those the fit read (sha256 {fit['data']['sha256'][:12]}...): "
+                     "the scores below rate the fitted model against these data, not the fit's")
+    refs = fd.references
     synthetic = bool(fit["data"].get("synthetic"))
-    label = "SYNTHETIC virtual volunteers" if synthetic else None
+    label = ("SYNTHETIC virtual volunteers" if model.name == "elbow" else "SYNTHETIC data") if synthetic else None
     scores: dict = {}
     sections = []
-    t = np.asarray(ELBOW.output_times(protocol), float)
+    t = np.asarray(model.output_times(protocol), float)
+    params = {c: replay_params(fit, c, fit_path) for c in conds}
+    for c in conds:
+        model.validate(params[c], protocol)
     with jax.enable_x64(True):
         for c in conds:
-            params = replay_params(fit, c, fit_path)
-            y = np.asarray(ELBOW.simulate_channels(params, subject, protocol)["hand_y"], dtype=float)
-            if not np.all(np.isfinite(y)):
+            y = {k: np.asarray(v, dtype=float) for k, v in model.simulate_channels(params[c], subject, protocol).items()}
+            used = {ch.name: y[ch.name] for ch in refs[c].channels}
+            if not all(np.all(np.isfinite(v)) for v in used.values()):
                 raise InputError(f"--fit {fit_path}: the simulation of {c} went non-finite")
-            cr = score(refs[c], {"hand_y": y[None]}, "exact")
+            cr = score(refs[c], {k: v[None] for k, v in used.items()}, "exact")
             cora = {f: float(np.asarray(getattr(cr, f)).ravel()[0]) for f in cr._fields}
-            iso = dict(iso_score(refs[c], {"hand_y": y})._asdict())
+            iso = dict(iso_score(refs[c], used)._asdict())
             scores[c] = {"cora": cora, "iso18571": {k: float(v) for k, v in iso.items()}}
-            sections.append(_condition_section(c, refs[c], t, y, responses, label, cora, iso,
-                                               fit["scores"].get(c, {}), protocol))
+            sections.append(_condition_section(c, refs[c], t, used, fd.traces.get(c, []), label, cora, iso,
+                                               fit["scores"].get(c, {}), model))
     parts = ["<h1>jaxelbow validation report</h1>"]
     if synthetic:
-        parts.append('<p class="synth">Scored on SYNTHETIC virtual volunteers (data made by a model, not people): '
+        parts.append('<p class="synth">Scored on SYNTHETIC data (made by a model, not people): '
                      "these scores are evidence about the fitting method, not about real volunteers, and are not "
                      "comparable with scores against measured data.</p>")
-    parts.append(_summary(fit, fit_path, source, responses, scores, conds))
+    parts.append(_summary(fit, fit_path, fd, scores, conds, model))
     if data_note:
         parts.append(f'<p class="warn">{_e(data_note)}</p>')
     warnings = list(fit.get("warnings") or [])
@@ -183,35 +175,40 @@ def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
     return doc, scores
 
 
-def _summary(fit, fit_path, source, responses, scores, conds) -> str:
+def _summary(fit, fit_path, fd, scores, conds, model) -> str:
     st = fit["structure"]
     rows = [[_e(c), _num(scores[c]["cora"]["total"]), _num(scores[c]["iso18571"]["overall"]),
              _num((fit["scores"].get(c, {}).get("cora") or {}).get("total"))] for c in conds]
     opt = fit.get("optimiser", {})
-    return (f"<p>Fit <code>{_e(fit_path)}</code>: structure <b>{_e(st.get('name'))}</b>, objective "
-            f"<b>{_e(fit['objective'])}</b>, optimiser stopped: <b>{_e(opt.get('stopped', '-'))}</b>. "
-            f"Data <code>{_e(source)}</code>: {len(responses)} trials of subjects "
-            f"{_e(', '.join(map(str, responses.subjects())))}. Subject simulated: H = "
-            f"{_num(fit['subject']['height_m'])} m, forearm + hand = {_num(fit['subject']['forearm_hand_kg'])} kg.</p>"
+    who = ", ".join(f"{k} = {_num(v) if isinstance(v, (int, float)) else _e(v)}" for k, v in fit["subject"].items())
+    return (f"<p>Fit <code>{_e(fit_path)}</code> of the <b>{_e(model.name)}</b> model: structure "
+            f"<b>{_e(st.get('name'))}</b>, objective <b>{_e(fit['objective'])}</b>, optimiser stopped: "
+            f"<b>{_e(opt.get('stopped', '-'))}</b>. Data <code>{_e(fd.source)}</code>: {_e(fd.description)}. "
+            f"Subject simulated: {who}.</p>"
             + _table(["condition", "CORA (recomputed)", "ISO/TS 18571 (recomputed)", "CORA in fit.json"], rows))
 
 
-def _condition_section(c, ref, t, y, responses, label, cora, iso, recorded, protocol) -> str:
-    from .elbow.presets import CONDITION_LABELS
-
-    img = _condition_figure(c, ref, t, y, responses, label)
+def _condition_section(c, ref, t, y, traces, label, cora, iso, recorded, model) -> str:
+    img = _condition_figure(c, ref, t, y, traces, label, model)
     rec_c = recorded.get("cora") or {}
     rec_i = recorded.get("iso18571") or {}
     cora_rows = [[_e(f.replace("_", " ")), _num(cora[f]), _num(rec_c.get(f))] for f in
                  ("total", "corridor", "phase", "size", "progression", "cross_correlation")]
     iso_rows = [[_e(f), _num(iso[f]), _num(rec_i.get(f))] for f in ("overall", "corridor", "phase", "magnitude", "slope")]
     opts = ref.cora_options
-    i_peak = int(np.argmin(y))
-    return (f'<h2 id="{_e(c)}">{_e(CONDITION_LABELS.get(c, c))} <span class="small">({_e(c)})</span></h2>'
-            f'<img alt="{_e(c)}: test corridors and fitted model" src="{img}">'
-            f"<p>Simulated peak {y[i_peak] * 1e3:.1f} mm at {t[i_peak] * 1e3:.0f} ms; rated over "
+    peaks = []
+    for ch in ref.channels:
+        scale, unit = _display(model.channel_units[ch.name])
+        i = int(np.argmax(np.abs(y[ch.name])))
+        peaks.append(f"{_e(ch.name)} {y[ch.name][i] * scale:.1f} {unit} at {t[i] * 1e3:.0f} ms")
+    weights = ", ".join(f"{_e(ch.name)} {_num(ch.weight, 2)}" for ch in ref.channels) if len(ref.channels) > 1 else ""
+    return (f'<h2 id="{_e(c)}">{_e(model.condition_labels.get(c, c))} <span class="small">({_e(c)})</span></h2>'
+            f'<img alt="{_e(c)}: test data and fitted model" src="{img}">'
+            f"<p>Simulated peak (largest magnitude): {'; '.join(peaks)}; rated over "
             f"{ref.time[0] * 1e3:.0f}–{ref.time[-1] * 1e3:.0f} ms against the test {_e(ref.mode)}"
-            f"{' (' + str(ref.n_subjects) + ' subjects)' if ref.n_subjects else ''}; CORA weights: corridor "
+            f"{' (' + str(ref.n_subjects) + ' subjects)' if ref.n_subjects else ''}"
+            + (f"; channel weights {weights}" if weights else "")
+            + f"; CORA weights: corridor "
             f"{_num(opts.G_1, 2)} and cross-correlation {_num(opts.G_2, 2)} (progression {_num(opts.G_V, 2)}, size "
             f"{_num(opts.G_G, 2)}, phase {_num(opts.G_P, 2)}); corridor half-widths a_0 = {_num(opts.a_0, 2)}, "
             f"b_0 = {_num(opts.b_0, 2)}.</p>"

@@ -86,6 +86,8 @@ class Model(Protocol):
     #: the presets are stated starting values (fit reports then call them starts, not published values)
     presets_published: bool
     channels: tuple  #: what ``simulate_channels`` returns (docs/channels.md)
+    channel_units: Mapping[str, str]  #: SI unit of each channel ("m", "rad", "N")
+    condition_labels: Mapping[str, str]  #: a reader's label of each condition (reports and figures)
     Subject: type  #: the anthropometry pytree
     default_subject: Any  #: the reference occupant
     Protocol: type  #: loads, timing and numerics (a :class:`ModelProtocol`)
@@ -104,6 +106,15 @@ class Model(Protocol):
 
     def output_times(self, protocol) -> Any:
         """(n_outputs,) output times [s]."""
+
+    # --- a fit.json's record of what was simulated
+    def fit_record(self, subject, protocol) -> dict:
+        """``{"subject": {...}, "protocol": {...}}``: the JSON blocks of a fit.json that let
+        :meth:`fit_setup` rebuild ``subject`` and ``protocol``."""
+
+    def fit_setup(self, record: Mapping) -> tuple:
+        """(subject, protocol) of a fit.json's ``subject`` and ``protocol`` blocks; InputError naming
+        the first bad key or value."""
 
     # --- sweeps and populations
     subject_label: str  #: the default subject's label in sweep files and tables

@@ -7,12 +7,15 @@ of a ``fit.json`` as the fit read them) both call :func:`load_responses`.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from . import dataset, isomme
 from .errors import InputError
 
-__all__ = ["ISOMME_OPTIONS", "load_responses", "refuse_isomme_options"]
+__all__ = ["ISOMME_OPTIONS", "load_responses", "refuse_isomme_options", "fit_references", "FitData"]
 
 #: the reading options that apply only to ISO-MME tests, and their command-line names
 ISOMME_OPTIONS = {"mapping": "--mapping", "channel": "--channel", "cfc": "--cfc", "t0": "--t0", "point": "--point"}
@@ -48,3 +51,69 @@ def load_responses(path, what: str = "--data", *, mapping=None, channel=None, cf
     refuse_isomme_options(path, what, mapping=mapping, channel=channel, cfc=cfc, t0=t0, point=point)
     src = dataset.find_responses(path, what)
     return src, dataset.read_responses(src)
+
+
+@dataclass
+class FitData:
+    """The test data of a ``fit.json`` read again: the references the fit scored against, and the
+    test traces to draw, ``{condition: [(channel, time [s], value [SI]), ...]}``."""
+
+    source: Path
+    references: dict
+    traces: dict
+    description: str  #: e.g. "6 trials of subjects 1, 2, 3" or "3 traces (one per condition and channel)"
+
+
+def fit_references(fit: dict, fit_path, protocol, *, data=None) -> FitData:
+    """The data a fit.json names (``data.source``, relative paths read from beside fit.json; or
+    ``data``) read as the fit read them (``data.reader``): the elbow's responses (CSV or ISO-MME,
+    references with the fit's objective) or test traces of named channels (the tidy traces CSV or a
+    WebPlotDigitizer export, references with the fit's channel weights). One line where they cannot
+    be read or lack a condition or channel the fit used."""
+    from .reference import reference_from_traces, references_from_responses
+
+    d = fit["data"]
+    reader = d.get("reader") or {"format": "csv"}
+    fmt = reader.get("format", "csv")
+    src = data if data is not None else d.get("source")
+    if not src:
+        raise InputError(f"--fit {fit_path}: data.source is empty; give --data")
+    p = Path(src)
+    if not p.is_absolute() and not p.exists() and (Path(fit_path).parent / p).exists():
+        p = Path(fit_path).parent / p  # a relative source, read from beside fit.json
+    if not p.exists():
+        raise InputError(f"{'--data' if data is not None else 'data.source'} {src}: not found"
+                         + ("" if data is not None else "; point --data at the test data"))
+    conds = list(fit["parameters"])
+    if fmt in ("csv", "isomme"):
+        options = {} if fmt == "csv" else {
+            "mapping": reader.get("mapping"), "channel": reader.get("channel"), "point": reader.get("point", "grip"),
+            "t0": reader.get("t0"), "cfc": reader.get("cfc")}
+        source, responses = load_responses(p, "--data", **options)
+        refs = references_from_responses(responses, protocol, conditions=conds, mode=fit["objective"])
+        traces = {c: [(refs[c].channels[0].name, np.asarray(t), np.asarray(y))
+                      for (s_, c_, tr), (t, y) in responses.items() if c_ == c] for c in conds}
+        return FitData(Path(source), refs, traces, f"{len(responses)} trials of subjects "
+                       f"{', '.join(map(str, responses.subjects()))}")
+    if fmt in ("body-traces-csv", "wpd"):
+        from .body.data import read_body_traces, read_body_webplotdigitizer
+
+        if fmt == "wpd":
+            mapping = reader.get("mapping")
+            if not mapping or not Path(mapping).is_file():
+                raise InputError(f"--fit {fit_path}: the WebPlotDigitizer mapping {mapping!r} is not found")
+            tr = read_body_webplotdigitizer(p, mapping)
+        else:
+            tr = read_body_traces(p)
+        weights = fit.get("channels") or {}
+        refs, traces = {}, {}
+        for c in conds:
+            missing = [ch for ch in weights if ch not in tr.get(c, {})]
+            if c not in tr or missing:
+                raise InputError(f"{p}: no {missing[0] if c in tr else 'traces'} for condition {c!r}, which the fit used")
+            refs[c] = reference_from_traces(c, {ch: tr[c][ch] for ch in weights}, protocol, weights=weights,
+                                            source=str(p))
+            traces[c] = [(ch, *tr[c][ch]) for ch in weights]
+        n = sum(len(v) for v in traces.values())
+        return FitData(p, refs, traces, f"{n} traces (one per condition and channel)")
+    raise InputError(f"--fit {fit_path}: data.reader format {fmt!r} is not one jaxelbow reads")

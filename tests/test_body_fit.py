@@ -175,3 +175,67 @@ def test_laplace_intervals_of_a_body_fit_cover_the_generating_values():
         assert 0.5 < u.noise_sd[f"{cond}/{ch}"] / SYNTHETIC_NOISE[CHANNEL_UNITS[ch]] < 2.0
     with pytest.raises(InputError, match="at least 2 subjects"):
         laplace(result, samples, protocol=protocol, bootstrap=4)
+
+
+def test_posterior_and_html_report_of_a_body_fit(tmp_path):
+    """The shared NUTS sampler and the HTML report on a whole-body fit: one free gain, SYNTHETIC head
+    traces of a short record. The sampler's short setting (2 chains x 10 draws) need not converge; what
+    is asserted is that it reports R-hat, ESS and divergences, and calls itself converged exactly when
+    they say so. The report re-reads the traces file fit.json names, rebuilds subject and protocol from
+    fit.json (the model's fit_setup), re-simulates in float64 and re-scores: equal to the fit's scores."""
+    import json
+
+    from jaxelbow.body.data import SYNTHETIC_TRUTH, synthetic_body_traces
+    from jaxelbow.commands.body import vehicle_scenario
+    from jaxelbow.fit.optimize import FitResult, score_exact
+    from jaxelbow.fit.posterior import RHAT_MAX, nuts
+    from jaxelbow.fit.report import file_sha256, result_to_dict, write_json
+    from jaxelbow.fit.uncertainty import laplace, samples_from_traces
+    from jaxelbow.htmlreport import write_report
+    from jaxelbow.metrics import CoraRating
+    from jaxelbow.reference import iso_score
+    from jaxelbow.structure import free_structure
+
+    protocol = BodyProtocol(scenario=vehicle_scenario("braking", 0.25, 0.2))
+    cond, channels = "relaxed_unaware", ("head_x",)
+    truth = {cond: BODY.preset(cond)._replace(**SYNTHETIC_TRUTH)}
+    traces = synthetic_body_traces(truth, protocol, channels=channels)
+    path = tmp_path / "traces.csv"
+    write_body_traces(path, traces, comment="SYNTHETIC")
+    refs = {cond: reference_from_traces(cond, traces[cond], protocol, source="SYNTHETIC")}
+    st = free_structure(BODY, (cond,), ("kp_neck",))
+    values = st.values({f"kp_neck[{cond}]": 1.05 * SYNTHETIC_TRUTH["kp_neck"]})
+    params = {cond: st.condition_params(values)[cond]}
+    params = {cond: BODY.Params(*(float(x) for x in params[cond]))}
+    y = {k: np.asarray(v)[None] for k, v in BODY.simulate_channels(params[cond], protocol=protocol).items()}
+    cora = score_exact(refs, cond, y)
+    scores = {cond: {"cora": CoraRating(*(float(np.ravel(getattr(cora, f))[0]) for f in CoraRating._fields)),
+                     "iso18571": iso_score(refs[cond], {k: v[0] for k, v in y.items()})}}
+    result = FitResult(st, values, params, scores, "mean", 1, 0, 0, 0.0, 0,
+                       bounds={q.name: q.bounds for q in st.free_quantities})
+    samples = samples_from_traces(traces, refs, source="SYNTHETIC")
+    unc = laplace(result, samples, protocol=protocol, profile_points=0)
+    post = nuts(result, samples, unc, protocol=protocol, chains=2, warmup=10, draws=10, progress=False)
+    q = f"kp_neck[{cond}]"
+    assert set(post["rhat"]) == set(post["ess"]) == {q} and post["divergences"] >= 0
+    rhat = post["rhat"][q]
+    assert rhat is not None and np.isfinite(rhat) and post["ess"][q] > 0
+    assert post["converged"] == (rhat <= RHAT_MAX and post["divergences"] == 0)
+    assert bool(post["warnings"]) != post["converged"]
+    lo, hi = post["intervals"][q]
+    assert BODY.bounds["kp_neck"][0] <= lo < post["median"][q] < hi <= BODY.bounds["kp_neck"][1]
+
+    unc.posterior = post
+    payload = result_to_dict(result, uncertainty=unc, data={
+        "source": str(path), "synthetic": True, "reader": {"format": "body-traces-csv"}, "sha256": file_sha256(path)})
+    payload["channels"] = {ch.name: ch.weight for ch in refs[cond].channels}
+    payload.update(BODY.fit_record(BODY.default_subject, protocol))
+    write_json(tmp_path / "fit.json", payload)
+    assert json.loads((tmp_path / "fit.json").read_text())["uncertainty"]["posterior"]["rhat"][q] == rhat
+    got = write_report(tmp_path / "report.html", tmp_path / "fit.json")
+    for f in CoraRating._fields:
+        assert got[cond]["cora"][f] == pytest.approx(getattr(scores[cond]["cora"], f), abs=2e-3), f
+    assert got[cond]["iso18571"]["overall"] == pytest.approx(scores[cond]["iso18571"].overall, abs=2e-3)
+    html = (tmp_path / "report.html").read_text(encoding="utf-8")
+    assert f'<h2 id="{cond}">' in html and "SYNTHETIC" in html and html.count("data:image/png;base64,") == 1
+    assert q in html and "head_x" in html

@@ -87,7 +87,7 @@ def test_the_stated_step_is_within_1_mm_of_a_quarter_step(driver):
 
 
 def test_stick_figure_and_histories(driver_outputs, tmp_path):
-    from jaxelbow.body.figures import STICK_CHAINS, plot_body_run
+    from jaxelbow.body.figures import MAX_KEYFRAMES, STICK_CHAINS, keyframe_times, plot_body_run, stick_views
 
     one = _one(driver_outputs, 0)
     stick = np.asarray(one.stick)
@@ -95,13 +95,24 @@ def test_stick_figure_and_histories(driver_outputs, tmp_path):
     # the H-point (pelvis origin) is the pelvis channel's point: the same motion
     assert np.allclose(stick[:, 0] - stick[0, 0], np.asarray(one.points)[:, 3], atol=1e-6)
     path = tmp_path / "run.png"
-    fig = plot_body_run(path, one, "braking", literature=True)
+    pts = np.asarray(one.points)
+    forward = one._replace(points=pts * np.array([1.0, 0.0, 1.0]))  # the motion without its sideways part
+    assert stick_views(forward) == ("sagittal",) and "sagittal" in stick_views(one)  # braking: the forward motion
+    fig = plot_body_run(path, forward, "braking", literature=True)
     assert path.stat().st_size > 10_000
-    sagittal, frontal, x, *_ = fig.axes
-    n_frames = 9  # 0, 100, ..., 800 ms
-    assert len(sagittal.lines) - n_frames == len(frontal.lines) == n_frames * len(STICK_CHAINS)  # + legend handles
+    sagittal, x, *_ = fig.axes
+    frames = keyframe_times(float(one.time[-1]))
+    assert 2 <= len(frames) <= MAX_KEYFRAMES and frames[-1] > float(one.time[-1]) - (frames[1] - frames[0]) - 1e-9
+    assert len(sagittal.lines) == len(frames) * (len(STICK_CHAINS) + 1)  # + legend handles
+    assert sagittal.get_title().startswith("sagittal")
     labels = [t.get_text() for t in x.get_legend().get_texts()]
     assert any("Carlsson" in s for s in labels) and "head CoG" in labels
+    # the same motion turned sideways is drawn in the frontal view; both views on request
+    sideways = forward._replace(points=pts[..., [1, 0, 2]] * np.array([0.0, 1.0, 1.0]))
+    assert stick_views(sideways) == ("frontal",)
+    assert plot_body_run(tmp_path / "side.png", sideways, "side").axes[0].get_title().startswith("frontal")
+    assert len(plot_body_run(tmp_path / "both.png", one, "both", views=("sagittal", "frontal")).axes) == 5
+    assert [len(keyframe_times(t)) for t in (0.5, 1.0, 3.0)] == [6, 6, 7]  # 100, 200, 500 ms spacing
     with pytest.raises(InputError, match="save='trajectory'"):
         plot_body_run(tmp_path / "no.png", one._replace(stick=None), "x")
     assert not (tmp_path / "no.png").exists()

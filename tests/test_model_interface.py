@@ -67,6 +67,8 @@ class KneeModel:
     published_cora: dict = field(default_factory=dict)
     presets_published: bool = False
     channels: tuple = ("ankle_x",)
+    channel_units: dict = field(default_factory=lambda: {"ankle_x": "m"})
+    condition_labels: dict = field(default_factory=lambda: {"aware": "Aware", "unaware": "Unaware"})
     Subject: type = KneeSubject
     default_subject: KneeSubject = KneeSubject()
     Protocol: type = KneeProtocol
@@ -116,6 +118,12 @@ class KneeModel:
     def output_times(self, protocol):
         return protocol.t_start + jnp.arange(protocol.n_outputs) * protocol.output_dt
 
+    def fit_record(self, subject, protocol):
+        return {"subject": dict(subject._asdict()), "protocol": dataclasses.asdict(protocol)}
+
+    def fit_setup(self, record):
+        return KneeSubject(**record["subject"]), KneeProtocol(**record["protocol"])
+
     def validate_subject(self, subject):
         if not float(subject.inertia) > 0:
             raise InputError(f"inertia={subject.inertia!r} must be > 0")
@@ -162,6 +170,18 @@ def test_models_conform_to_the_interface(model):
     model.validate_subject(model.default_subject)
     with pytest.raises(InputError):
         model.preset("no_such_condition")
+    assert set(model.channel_units) == set(model.channels) and set(model.condition_labels) == set(model.conditions)
+    # a fit.json's record of the subject and protocol (JSON) rebuilds them
+    import json
+
+    record = json.loads(json.dumps(model.fit_record(model.default_subject, model.default_protocol)))
+    subject, protocol = model.fit_setup(record)
+    assert tuple(map(float, subject)) == tuple(map(float, model.default_subject))
+    assert protocol == model.default_protocol
+    if model is not KNEE:
+        bad = dict(record, subject=dict(record["subject"], height_m="tall"))
+        with pytest.raises(InputError, match="malformed"):
+            model.fit_setup(bad)
 
 
 def test_an_object_that_lacks_members_is_not_a_model():

@@ -17,12 +17,33 @@ import numpy as np
 from .._io import atomic_path
 from ..errors import InputError
 
-__all__ = ["plot_body_run", "STICK_CHAINS", "KEYFRAME_STEP_S", "KEYFRAME_END_S"]
+__all__ = ["plot_body_run", "STICK_CHAINS", "keyframe_times", "stick_views", "MAX_KEYFRAMES"]
 
-#: Keyframe spacing of the stick figures [s], and the last keyframe's latest time (the motion's first
-#: swing; later frames would hide it).
-KEYFRAME_STEP_S = 0.1
-KEYFRAME_END_S = 0.8
+#: At most this many stick-figure keyframes, spread over the whole record at a round spacing.
+MAX_KEYFRAMES = 10
+_KEYFRAME_STEPS_S = (0.05, 0.1, 0.2, 0.25, 0.5, 1.0, 2.0)
+#: A view is drawn where the head's range of motion along its axis is at least this share of the larger one.
+VIEW_SHARE = 0.3
+
+
+def keyframe_times(t_end: float) -> np.ndarray:
+    """Keyframe times [s] from 0 to the record's end ``t_end``: the finest round spacing
+    (50, 100, 200, 250, 500 ms, 1 s, 2 s) that gives at most :data:`MAX_KEYFRAMES` frames."""
+    for step in _KEYFRAME_STEPS_S:
+        if int(t_end / step + 1e-9) + 1 <= MAX_KEYFRAMES:
+            break
+    return np.arange(0.0, t_end + 1e-9, step)
+
+
+def stick_views(out) -> tuple[str, ...]:
+    """The stick-figure views that show the motion: "sagittal" where the head moves forward or back,
+    "frontal" where it moves sideways (each drawn where its range is at least :data:`VIEW_SHARE` of
+    the larger): braking gives the sagittal view, a lane change or cornering the frontal one, a
+    combined manoeuvre both."""
+    head = np.asarray(out.points)[:, 0] * 1e3
+    fwd, lat = float(np.ptp(head[:, 0])), float(np.ptp(head[:, 1]))
+    big = max(fwd, lat, 1e-9)
+    return tuple(v for v, r in (("sagittal", fwd), ("frontal", lat)) if r >= VIEW_SHARE * big)
 
 # indices into BodyOutputs.stick: 0..14 segment origins (SEGMENTS order), then STICK_SITES
 _SEG = {s: i for i, s in enumerate(("pelvis", "abdomen", "thorax", "neck", "head", "upper_arm_r", "forearm_hand_r",
@@ -68,9 +89,12 @@ def _save(fig, path):
     plt.close(fig)
 
 
-def plot_body_run(path, out, title: str, *, literature: bool = False):
+def plot_body_run(path, out, title: str, *, literature: bool = False, views=None):
     """Stick figures and channel histories of one run (:class:`jaxelbow.body.rollout.BodyOutputs`
-    with ``save="trajectory"``); returns the figure (closed, axes inspectable)."""
+    with ``save="trajectory"``): the stick ``views`` (default :func:`stick_views`: the view that
+    shows the motion) at keyframes over the whole record (:func:`keyframe_times`), then forward and
+    lateral excursions, flexion and lean, and the belt force. Returns the figure (closed, axes
+    inspectable: the stick views first)."""
     _check_order()
     if out.stick is None:
         raise InputError("the figure needs the stick-figure points: simulate with save='trajectory'")
@@ -81,27 +105,37 @@ def plot_body_run(path, out, title: str, *, literature: bool = False):
     from matplotlib import cm
 
     t = np.asarray(out.time)
-    keys = [int(np.argmin(np.abs(t - tk))) for tk in np.arange(0.0, min(t[-1], KEYFRAME_END_S) + 1e-9, KEYFRAME_STEP_S)]
+    keys = sorted({int(np.argmin(np.abs(t - tk))) for tk in keyframe_times(float(t[-1]))})
     colours = cm.viridis(np.linspace(0, 1, len(keys)))
-    fig = plt.figure(figsize=(13, 8), constrained_layout=True)
-    grid = fig.add_gridspec(3, 3, height_ratios=(1.4, 1, 1))
-    ax_s, ax_f = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[:, 1])
-    ax_x, ax_a, ax_b = (fig.add_subplot(grid[i, 2]) for i in range(3))
+    views = stick_views(out) if views is None else tuple(views)
+    for v in views:
+        if v not in ("sagittal", "frontal"):
+            raise InputError(f"view {v!r}; valid: sagittal, frontal")
+    axis = {"sagittal": (0, "x forward [mm]", "sagittal"), "frontal": (1, "y right [mm]", "frontal, from behind")}
+    # each view as wide as its drawing is (equal axes: the same mm per inch in every view), the
+    # histories beside them
+    pts_k = stick[keys] * 1e3
+    height = float(np.ptp(pts_k[..., 2])) or 1.0
+    widths = [max(float(np.ptp(pts_k[..., axis[v][0]])), 0.3 * height) / height for v in views]
+    fig = plt.figure(figsize=(7.0 * sum(widths) + 4.8, 8.0), constrained_layout=True)  # the views ~7 in tall
+    grid = fig.add_gridspec(3, len(views) + 1, height_ratios=(1.4, 1, 1), width_ratios=[7.0 * w for w in widths] + [4.8])
+    stick_axes = [fig.add_subplot(grid[:, i]) for i in range(len(views))]
+    ax_x, ax_a, ax_b = (fig.add_subplot(grid[i, len(views)]) for i in range(3))
     fig.suptitle(title)
     for k, col in zip(keys, colours):
         p = stick[k] * 1e3  # J211 [mm]
-        for chain in STICK_CHAINS:
-            idx = [_P[n] for n in chain]
-            ax_s.plot(p[idx, 0], -p[idx, 2], color=col, lw=1.2)
-            ax_f.plot(p[idx, 1], -p[idx, 2], color=col, lw=1.2)
-        ax_s.plot([], [], color=col, label=f"{t[k] * 1e3:.0f} ms")
-    for ax, xl, name in ((ax_s, "x forward [mm]", "sagittal"), (ax_f, "y right [mm]", "frontal (seen from behind)")):
+        for ax, v in zip(stick_axes, views):
+            for chain in STICK_CHAINS:
+                idx = [_P[n] for n in chain]
+                ax.plot(p[idx, axis[v][0]], -p[idx, 2], color=col, lw=1.2)
+        stick_axes[0].plot([], [], color=col, label=f"{t[k] * 1e3:.0f} ms")
+    for ax, v in zip(stick_axes, views):
         ax.set_aspect("equal")
-        ax.set_xlabel(xl)
+        ax.set_xlabel(axis[v][1])
         ax.set_ylabel("up (−z) [mm]")
-        ax.set_title(f"{name}, relative to the vehicle")
+        ax.set_title(f"{axis[v][2]} (relative to the vehicle)", fontsize=10)
         ax.grid(alpha=0.3)
-    ax_s.legend(fontsize=7, loc="lower left", ncol=2)
+    stick_axes[0].legend(fontsize=7, loc="lower left", ncol=2)
     t_ms = t * 1e3
     pts = np.asarray(out.points) * 1e3
     for i, (name, lab) in enumerate((("head", "head CoG"), ("t1", "T1"), ("chest", "upper sternum"),

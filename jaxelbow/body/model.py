@@ -29,6 +29,7 @@ from ..errors import InputError
 from ..execution import DEFAULT_EXECUTION, Execution
 from .anthropometry import DEFAULT_BODY_SUBJECT, BodySubject
 from .controller import BODY_CONDITIONS, BODY_PARAM_UNITS, GROUPS, BodyParams, body_preset
+from .data import CHANNEL_UNITS
 from .population import BodyDesign
 from .rollout import BodyProtocol
 
@@ -36,6 +37,15 @@ __all__ = ["BodyModel", "BODY", "BODY_CHANNELS", "BODY_BOUNDS"]
 
 #: The channels of :meth:`BodyModel.simulate_channels`, in order (module docstring).
 BODY_CHANNELS = ("head_x", "t1_x", "chest_x", "pelvis_x", "head_y", "t1_y", "head_pitch", "torso_pitch", "belt_force")
+
+
+#: A reader's label of each condition.
+BODY_CONDITION_LABELS = {
+    "relaxed_unaware": "Relaxed, unaware (reflexes after their latencies)",
+    "relaxed_aware": "Relaxed, aware of the load (no reflex latency)",
+    "braced_unaware": "Braced, unaware (co-contraction, reflexes after their latencies)",
+    "braced_aware": "Braced, aware of the load (co-contraction, no reflex latency)",
+}
 
 
 def _bounds() -> dict:
@@ -80,6 +90,8 @@ class BodyModel:
     published_cora: Mapping[str, float] = field(default_factory=dict)  # the paper gives no whole-body numbers
     presets_published: bool = False  # choices carried over from the elbow (jaxelbow.body.controller)
     channels: tuple = BODY_CHANNELS
+    channel_units: Mapping[str, str] = field(default_factory=lambda: dict(CHANNEL_UNITS))
+    condition_labels: Mapping[str, str] = field(default_factory=lambda: dict(BODY_CONDITION_LABELS))
     Subject: type = BodySubject
     default_subject: BodySubject = DEFAULT_BODY_SUBJECT
     Protocol: type = BodyProtocol
@@ -221,6 +233,33 @@ class BodyModel:
                              "count from the record's start); sweep the standard belt, or fit the pre-tensioned record "
                              "with `jaxelbow body fit --belt pretensioned`")
         return protocol
+
+    def fit_record(self, subject: BodySubject, protocol: BodyProtocol) -> dict:
+        sc = protocol.scenario
+        return {"subject": {"height_m": float(subject.height_m), "body_mass_kg": float(subject.body_mass_kg),
+                            "sex": "female" if float(subject.female) >= 0.5 else "male"},
+                "protocol": {"scenario": sc.name, "occupant": protocol.occupant, "belt": protocol.belt,
+                             "duration_s": sc.duration_s, "settle_s": sc.settle_s, "record_start_s": protocol.t_start,
+                             "dt": protocol.dt, "output_dt": protocol.output_dt, "max_latency": protocol.max_latency}}
+
+    def fit_setup(self, record: Mapping) -> tuple:
+        from .anthropometry import validate_body_subject
+        from .scenario import record_scenario
+
+        try:
+            pr, su = dict(record["protocol"]), dict(record["subject"])
+            sc = record_scenario(str(pr["scenario"]), float(pr["duration_s"]), float(pr["settle_s"]))
+            protocol = BodyProtocol(scenario=sc, occupant=pr["occupant"], belt=pr["belt"],
+                                    output_dt=float(pr["output_dt"]), max_latency=float(pr["max_latency"]))
+            if su.get("sex") not in ("male", "female"):
+                raise ValueError(f"sex={su.get('sex')!r}; valid: male, female")
+            subject = BodySubject(float(su["height_m"]), float(su["body_mass_kg"]), float(su["sex"] == "female"))
+        except (TypeError, ValueError, AttributeError, KeyError) as exc:
+            raise InputError(f"protocol or subject block is malformed ({type(exc).__name__}: {exc})") from None
+        if abs(protocol.dt - float(pr.get("dt", protocol.dt))) > 1e-12:
+            raise InputError(f"protocol dt={pr['dt']!r} s differs from the scenario's step {protocol.dt!r} s")
+        validate_body_subject(subject)
+        return subject, protocol
 
     def output_times(self, protocol: BodyProtocol):
         return jnp.asarray(protocol.times())

@@ -210,6 +210,28 @@ def list_scenarios() -> tuple[str, ...]:
     return tuple(sorted(p.stem for p in d.glob("*.toml"))) if d.is_dir() else ()
 
 
+#: the record lengths a fit or a population study of a shipped vehicle scenario may ask for [s]
+RECORD_RANGES = {"duration_s": (0.1, 5.0), "settle_s": (0.2, 5.0)}
+
+
+def record_scenario(name: str, duration_s: float | None = None, settle_s: float | None = None) -> Scenario:
+    """The shipped vehicle scenario ``name`` with its record (``duration_s``) and settling
+    (``settle_s``) replaced where given (within :data:`RECORD_RANGES`): what a fit.json records."""
+    import dataclasses
+
+    sc = load_scenario(name)
+    if sc.kind != "vehicle":
+        raise InputError(f"scenario {name!r} is not a vehicle scenario")
+    over = {}
+    for key, v in (("duration_s", duration_s), ("settle_s", settle_s)):
+        if v is not None:
+            lo, hi = RECORD_RANGES[key]
+            if not lo <= v <= hi:
+                raise InputError(f"{key}={v!r}: must lie in [{lo:g}, {hi:g}] s")
+            over[key] = float(v)
+    return dataclasses.replace(sc, **over) if over else sc
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """A shipped scenario by name (``"braking"``, with or without ``.toml``) or a TOML file by path."""
     s = str(name_or_path)

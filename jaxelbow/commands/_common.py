@@ -76,6 +76,30 @@ def body_subject_from_args(args):
     return subject
 
 
+def add_posterior_args(p: argparse.ArgumentParser, *, default_chains: int = 4, default_warmup: int = 400,
+                       default_draws: int = 500) -> None:
+    """--posterior and the NUTS settings of a fit command (each model's fit supplies its defaults)."""
+    p.add_argument("--posterior", action="store_true",
+                   help="also sample the full posterior by NUTS (blackjax; minutes: docs/fitting.md), with R-hat and "
+                   "effective sample sizes")
+    p.add_argument("--chains", type=int, default=default_chains, help=f"NUTS chains (default {default_chains})")
+    p.add_argument("--warmup", type=int, default=default_warmup,
+                   help=f"NUTS warm-up steps per chain (default {default_warmup})")
+    p.add_argument("--draws", type=int, default=default_draws, help=f"NUTS draws per chain (default {default_draws})")
+    p.add_argument("--target-accept", type=float, default=0.95,
+                   help="NUTS warm-up's target mean acceptance, strictly between 0 and 1 (default 0.95; higher: smaller "
+                   "steps, fewer divergent transitions, slower)")
+
+
+def check_posterior_args(args) -> None:
+    """One line for a NUTS setting :func:`jaxelbow.fit.posterior.nuts` would refuse, before any work."""
+    for name, v, lo in (("--chains", args.chains, 2), ("--warmup", args.warmup, 10), ("--draws", args.draws, 10)):
+        if v < lo:
+            raise InputError(f"{name} {v!r} must be >= {lo}")
+    if not 0 < args.target_accept < 1:
+        raise InputError(f"--target-accept {args.target_accept!r} must be strictly between 0 and 1")
+
+
 def grid_decimals(step: float, max_decimals: int = 9) -> int:
     """Decimals that write every multiple of ``step`` exactly (1.0 -> 0, 0.5 -> 1, 0.25 -> 2)."""
     for d in range(max_decimals + 1):

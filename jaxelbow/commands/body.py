@@ -52,8 +52,8 @@ def register(subparsers) -> None:
     s.add_argument("--out", metavar="CSV", help="write the channel time histories (mm, deg, N) to this CSV")
     s.add_argument("--isomme", metavar="DIR", help="also write the channels as an ISO-MME test folder DIR (vehicle "
                    "scenarios; the test is named after the folder; docs/formats.md)")
-    s.add_argument("--plot", metavar="PNG", help="write a figure: stick figures (sagittal, frontal) at 100 ms keyframes "
-                   "and the channels' time histories (elbow-jerk: the hand drop and the torques)")
+    s.add_argument("--plot", metavar="PNG", help="write a figure: stick figures in the view that shows the motion (sagittal for "
+                   "braking, frontal for lateral manoeuvres) at keyframes over the whole record, and the channels' time histories (elbow-jerk: the hand drop and the torques)")
     s.set_defaults(func=run)
     _register_fit(sub)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
@@ -62,7 +62,7 @@ def register(subparsers) -> None:
 
 
 def _register_fit(sub) -> None:
-    from ._common import add_body_subject_args
+    from ._common import add_body_subject_args, add_posterior_args
 
     f = sub.add_parser(
         "fit", help="fit group gains and latencies to test traces by gradient through the simulation",
@@ -99,6 +99,10 @@ def _register_fit(sub) -> None:
     f.add_argument("--bootstrap", type=int, default=0, metavar="N",
                    help="subject bootstrap of the intervals (needs test data of several subjects; body test traces "
                    "hold one trace per channel, so it is refused for them)")
+    f.add_argument("--level", type=float, default=0.95, help="interval probability (default 0.95)")
+    f.add_argument("--sensitivity", action="store_true",
+                   help="also print elasticities and identifiability of the free fields (forward mode, one tangent each)")
+    add_posterior_args(f)
     f.add_argument("--out", metavar="DIR", help="output folder (default body_fit_results): fit.json, fit.png, "
                    "and for synthetic data the traces used (synthetic_traces.csv)")
     f.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -119,7 +123,8 @@ def _names(text, valid, what):
 def run_fit(args) -> int:
     import time
 
-    from ._common import body_subject_from_args, check_input_paths, check_output_dir, check_output_path, parse_assignments
+    from ._common import (body_subject_from_args, check_input_paths, check_output_dir, check_output_path,
+                          check_posterior_args, parse_assignments)
 
     t0 = time.perf_counter()
     if args.wpd_mapping is not None and args.data is None:
@@ -151,6 +156,9 @@ def run_fit(args) -> int:
         raise InputError(f"--seed {args.seed!r} must be >= 0")
     if args.bootstrap < 0:
         raise InputError(f"--bootstrap {args.bootstrap!r} must be >= 0")
+    if not 0 < args.level < 1:
+        raise InputError(f"--level {args.level!r} must lie between 0 and 1")
+    check_posterior_args(args)
     if args.bootstrap:  # before any work: body test traces are one trace per condition and channel
         raise InputError(f"--bootstrap {args.bootstrap}: a subject bootstrap resamples subjects, and body test traces "
                          "hold one trace per condition and channel (one subject): there is nothing to resample")
@@ -181,25 +189,43 @@ def run_fit(args) -> int:
         print(f"fitting {', '.join(free)} for {', '.join(conditions)} on {', '.join(channels)}; data: "
               + ("SYNTHETIC " if truth else "") + source, file=sys.stderr)
     # references, the CORA fit, and intervals from the raw samples (one noise SD per condition and channel)
+    progress = not args.no_progress and sys.stderr.isatty()
     tf = fit_traces(BODY, traces, conditions=conditions, channels=channels, free=free, protocol=protocol,
                     subject=subject, weights=weights, starts=args.starts, seed=args.seed, max_steps=args.steps,
-                    learning_rate=args.learning_rate, source=source,
-                    progress=not args.no_progress and sys.stderr.isatty())
+                    learning_rate=args.learning_rate, level=args.level, source=source, progress=progress)
     refs, structure, result, unc = tf.references, tf.structure, tf.result, tf.uncertainty
+    if args.posterior:
+        from ..fit.posterior import nuts
+
+        unc.posterior = nuts(result, tf.samples, unc, subject=subject, protocol=protocol, chains=args.chains,
+                             warmup=args.warmup, draws=args.draws, seed=args.seed, level=args.level,
+                             target_accept=args.target_accept, progress=progress)
+    sens = ident = None
+    if args.sensitivity:
+        from ..fit.analysis import identifiability, sensitivity
+
+        fields = tuple(dict.fromkeys(q.param for q in structure.free_quantities))
+        sens = sensitivity(result, refs, subject=subject, protocol=protocol, params=fields)
+        ident = identifiability(result, refs, subject=subject, protocol=protocol, params=fields)
     from ..fit.report import provenance, result_to_dict
 
     free_q = structure.free_quantities
     truth_values = {q.name: float(getattr(truth[q.conditions[0]], q.param)) for q in free_q} if truth else None
-    data = {"source": source, "synthetic": truth is not None, "conditions": conditions,
+    # data.source is the file a replay reads (for synthetic data the traces written beside fit.json)
+    data = {"source": str((out_dir / "synthetic_traces.csv").resolve()) if truth else str(Path(args.data).resolve()),
+            "description": source, "synthetic": truth is not None, "conditions": conditions,
             "n_traces": len(conditions) * len(channels), "subjects": [0],
-            "reader": {"format": "wpd" if args.wpd_mapping else "synthetic" if truth else "body-traces-csv"}}
+            "reader": {"format": "wpd", "mapping": str(Path(args.wpd_mapping).resolve())} if args.wpd_mapping
+            else {"format": "body-traces-csv"}}
+    if not truth:
+        from ..fit.report import file_sha256
+
+        data["sha256"] = file_sha256(args.data)
     # the layout of `jaxelbow fit`'s fit.json (jaxelbow.fit.report.result_to_dict), and the body's own blocks
-    payload = result_to_dict(result, data=data, uncertainty=unc, truth=truth_values)
+    payload = result_to_dict(result, data=data, uncertainty=unc, truth=truth_values, sensitivity=sens,
+                             identifiability=ident)
     payload["channels"] = {ch.name: ch.weight for ch in refs[conditions[0]].channels}
-    payload["protocol"] = {"scenario": args.scenario, "occupant": args.occupant, "belt": args.belt,
-                           "duration_s": args.duration_s, "settle_s": args.settle_s, "record_start_s": protocol.t_start,
-                           "dt": protocol.dt, "output_dt": protocol.output_dt, "max_latency": protocol.max_latency}
-    payload["subject"] = {"height_m": args.height_m, "body_mass_kg": args.body_mass_kg, "sex": args.sex}
+    payload.update(BODY.fit_record(subject, protocol))  # what a replay (report, export) rebuilds
     payload["provenance"] = provenance(getattr(args, "argv", None))
     for w in payload["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
@@ -208,6 +234,9 @@ def run_fit(args) -> int:
     if truth is not None:
         write_body_traces(out_dir / "synthetic_traces.csv", traces,
                           comment="SYNTHETIC: made by jaxelbow's body model (not people): " + json.dumps(SYNTHETIC_TRUTH))
+        from ..fit.report import file_sha256
+
+        payload["data"]["sha256"] = file_sha256(out_dir / "synthetic_traces.csv")
     payload["run_time_s"] = time.perf_counter() - t0
     from ..fit.report import json_safe, write_json
 
@@ -216,24 +245,17 @@ def run_fit(args) -> int:
         json.dump(json_safe(payload), sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
         return 0
-    head = (f"{'parameter':<28} {'CORA fit':>10} {'MAP':>10} {'95 % interval':>24} {'start':>10}"
-            + (f" {'truth':>10}" if truth else "") + "  unit")
-    print(head)
-    quantities = payload["structure"]["quantities"]
-    for q in free_q:
-        e = quantities[q.name]
-        iv = f"[{e['interval'][0]:.4g}, {e['interval'][1]:.4g}]"
-        notes = [f"at the {e['at_bound']} bound"] if e["at_bound"] else []
-        notes += ["not determined"] if e["undetermined"] else []
-        print(f"{q.name:<28} {e['value']:10.4g} {e['map']:10.4g} {iv:>24} {e['start']:10.4g}"
-              + (f" {truth_values[q.name]:10.4g}" if truth else "") + f"  {q.unit}"
-              + (f"  ({'; '.join(notes)})" if notes else ""))
-    print(f"95 % Laplace intervals at the MAP of a Gaussian likelihood of the raw samples (noise SD per condition and "
-          f"channel: {', '.join(f'{k} {v:.3g}' for k, v in unc.noise_sd.items())} SI)")
-    for c, sc_ in payload["scores"].items():
-        print(f"{c}: exact CORA {sc_['cora']['total']:.4f}, ISO/TS 18571 {sc_['iso18571']['overall']:.4f}"
-              + (" (against SYNTHETIC data made by this model: not comparable with scores against people)"
-                 if truth else ""))
+    from ..fit.report import format_table
+
+    if truth is not None:
+        print("fitted to SYNTHETIC traces made by the model itself (not people); the truth column holds the values "
+              "that made them")
+    fields = tuple(dict.fromkeys(q.param for q in free_q))
+    print(format_table(result, sensitivity=sens, identifiability=ident, uncertainty=unc, generating=truth_values,
+                       columns=fields))
+    print(f"noise SD per condition and channel (SI): {', '.join(f'{k} {v:.3g}' for k, v in unc.noise_sd.items())}")
+    if truth is not None:
+        print("the scores above are against SYNTHETIC data made by this model: not comparable with scores against people")
     print(f"{result.steps} steps ({result.stopped}), {payload['run_time_s']:.1f} s; wrote {out_dir / 'fit.json'}, "
           f"{out_dir / 'fit.png'}")
     return 0
@@ -444,18 +466,14 @@ def _write_csv(path, out) -> None:
 
 def vehicle_scenario(name: str, duration_s: float | None = None, settle_s: float | None = None):
     """The shipped vehicle scenario ``name``, its record (``--duration-s``, 0.1–5 s) and settling
-    (``--settle-s``, 0.2–5 s) overridden where given: ``body fit`` and ``population --model body``."""
-    import dataclasses
-
-    from ..body.scenario import load_scenario
+    (``--settle-s``, 0.2–5 s) overridden where given: ``body fit`` and ``population --model body``
+    (errors in the options' names; :func:`jaxelbow.body.scenario.record_scenario` does the work)."""
+    from ..body.scenario import RECORD_RANGES, record_scenario
 
     if name not in VEHICLE_SCENARIOS:
         raise InputError(f"--scenario {name!r}: not a vehicle scenario; valid: {', '.join(VEHICLE_SCENARIOS)}")
-    over = {}
-    for opt, v, lo, hi in (("duration_s", duration_s, 0.1, 5.0), ("settle_s", settle_s, 0.2, 5.0)):
-        if v is not None:
-            if not lo <= v <= hi:
-                raise InputError(f"--{opt.replace('_', '-')} {v!r}: must lie in [{lo:g}, {hi:g}] s")
-            over[opt] = float(v)
-    sc = load_scenario(name)
-    return dataclasses.replace(sc, **over) if over else sc
+    for opt, v in (("duration_s", duration_s), ("settle_s", settle_s)):
+        lo, hi = RECORD_RANGES[opt]
+        if v is not None and not lo <= v <= hi:
+            raise InputError(f"--{opt.replace('_', '-')} {v!r}: must lie in [{lo:g}, {hi:g}] s")
+    return record_scenario(name, duration_s, settle_s)

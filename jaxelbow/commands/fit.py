@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
 from pathlib import Path
 
 from ..errors import InputError
-from ._common import (add_protocol_args, add_subject_args, check_output_dir, check_output_path, param_units_help,
-                      protocol_from_args, subject_from_args)
+from ._common import (add_posterior_args, add_protocol_args, add_subject_args, check_output_dir, check_output_path,
+                      check_posterior_args, param_units_help, protocol_from_args, subject_from_args)
 
 ORDER = 40
 
@@ -50,15 +49,7 @@ def register(sub) -> None:
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
                    help="also N subject-bootstrap refits of the MAP (percentile intervals; default 0: none)")
     p.add_argument("--level", type=float, default=0.95, help="interval probability (default 0.95)")
-    p.add_argument("--posterior", action="store_true",
-                   help="also sample the full posterior by NUTS (blackjax; minutes: docs/fitting.md), with R-hat and "
-                   "effective sample sizes")
-    p.add_argument("--chains", type=int, default=4, help="NUTS chains (default 4)")
-    p.add_argument("--warmup", type=int, default=400, help="NUTS warm-up steps per chain (default 400)")
-    p.add_argument("--draws", type=int, default=500, help="NUTS draws per chain (default 500)")
-    p.add_argument("--target-accept", type=float, default=0.95,
-                   help="NUTS warm-up's target mean acceptance, strictly between 0 and 1 (default 0.95; higher: smaller steps, "
-                   "fewer divergent transitions, slower)")
+    add_posterior_args(p)
     p.add_argument("--out", help="output directory for fit.json and fit.png (default ./fit_results; never inside "
                    "the data folder or the shipped package data unless named here)")
     p.add_argument("--model", choices=("elbow", "body"), default="elbow",
@@ -118,11 +109,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--bootstrap {args.bootstrap} needs --intervals laplace")
     if args.posterior and args.intervals == "none":
         raise InputError("--posterior needs --intervals laplace (the sampler starts from the MAP)")
-    for name, v, lo in (("--chains", args.chains, 2), ("--warmup", args.warmup, 10), ("--draws", args.draws, 10)):
-        if v < lo:
-            raise InputError(f"{name} {v!r} must be >= {lo}")
-    if not 0 < args.target_accept < 1:
-        raise InputError(f"--target-accept {args.target_accept!r} must be strictly between 0 and 1")
+    check_posterior_args(args)
     if not 0 <= args.seed < 2 ** 63:
         raise InputError(f"--seed {args.seed!r} must be from 0 to 2**63 - 1")
     from ..dataset import is_synthetic
@@ -190,8 +177,7 @@ def run(args: argparse.Namespace) -> int:
             "reader": reader_options(src, args)}
     payload = result_to_dict(result, data=data, sensitivity=sens, identifiability=ident, uncertainty=unc,
                              truth=truth)
-    payload["protocol"] = dataclasses.asdict(protocol)
-    payload["subject"] = {"height_m": float(subject.height_m), "forearm_hand_kg": float(subject.forearm_hand_kg)}
+    payload.update(ELBOW.fit_record(subject, protocol))  # what a replay (report, export) rebuilds
     payload["provenance"] = provenance(getattr(args, "argv", None))
     payload["run_time_s"] = time.perf_counter() - t0  # the whole job: reading, fitting, scoring
     write_json(out_dir / "fit.json", payload)

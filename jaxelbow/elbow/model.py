@@ -13,7 +13,7 @@ from ..execution import DEFAULT_EXECUTION, Execution
 from .anthropometry import AVERAGE_SUBJECT, Subject
 from .params import PARAM_UNITS, ElbowParams, validate_params
 from .population import ElbowDesign
-from .presets import BOUNDS, CONDITIONS, PAPER_CORA, preset
+from .presets import BOUNDS, CONDITION_LABELS, CONDITIONS, PAPER_CORA, preset
 from .protocol import Protocol
 
 __all__ = ["ElbowModel", "ELBOW", "FIT_PARAMS"]
@@ -43,6 +43,8 @@ class ElbowModel:
     published_cora: Mapping[str, float] = field(default_factory=lambda: dict(PAPER_CORA))  # the paper's Table 3
     presets_published: bool = True  # Table 3
     channels: tuple = ("hand_y",)
+    channel_units: Mapping[str, str] = field(default_factory=lambda: {"hand_y": "m"})
+    condition_labels: Mapping[str, str] = field(default_factory=lambda: dict(CONDITION_LABELS))
     Subject: type = Subject
     default_subject: Subject = AVERAGE_SUBJECT
     Protocol: type = Protocol
@@ -101,6 +103,24 @@ class ElbowModel:
             raise InputError(f"{src}: [protocol]: unknown key {bad[0]!r}; valid: {', '.join(sorted(Protocol.__dataclass_fields__))}")
         vals = {k: (v if k == "jerk_mode" else number_value(f"{src}: protocol {k}", v)) for k, v in table.items()}
         return Protocol(**vals)
+
+    def fit_record(self, subject: Subject, protocol: Protocol) -> dict:
+        import dataclasses
+
+        return {"subject": {"height_m": float(subject.height_m), "forearm_hand_kg": float(subject.forearm_hand_kg)},
+                "protocol": dataclasses.asdict(protocol)}
+
+    def fit_setup(self, record: Mapping) -> tuple:
+        from ..errors import InputError
+        from .anthropometry import validate_subject
+
+        try:
+            protocol = Protocol(**record["protocol"])
+            subject = Subject(**{k: float(v) for k, v in record["subject"].items()})
+        except (TypeError, ValueError, AttributeError, KeyError) as exc:
+            raise InputError(f"protocol or subject block is malformed ({exc})") from None
+        validate_subject(subject)
+        return subject, protocol
 
     def output_times(self, protocol: Protocol):
         from .rollout import output_times

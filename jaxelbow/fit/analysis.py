@@ -20,12 +20,13 @@ the reference's first channel (the elbow: the peak hand drop).
 
 from __future__ import annotations
 
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..errors import InputError
 from ..metrics import SoftCoraOptions
 from ..reference import Reference, score
 from .optimize import FitResult, score_exact
@@ -44,17 +45,28 @@ def _scales(values: Mapping[str, float], bounds: Mapping[str, tuple[float, float
     return out, zero
 
 
+def _check_params(model, params) -> tuple:
+    if params is None:
+        return tuple(model.fit_params)
+    params = tuple(params)
+    bad = [n for n in params if n not in model.fit_params]
+    if bad or not params:
+        raise InputError(f"params={bad[0] if bad else params!r}: not a fit parameter of the {model.name} model")
+    return params
+
+
 def _signed_extremum(y):
     return y[jnp.argmax(jnp.abs(y))]
 
 
 def sensitivity(result: FitResult, references: Mapping[str, Reference], *, subject=None, protocol=None,
-                soft: SoftCoraOptions = SoftCoraOptions()) -> dict:
-    """{condition: {param: {"cora_elasticity", "peak_elasticity", "d_cora", "d_peak", "at_zero"}}}."""
+                soft: SoftCoraOptions = SoftCoraOptions(), params: Sequence[str] | None = None) -> dict:
+    """{condition: {param: {"cora_elasticity", "peak_elasticity", "d_cora", "d_peak", "at_zero"}}} for
+    ``params`` (default: every fit parameter of the model; one forward-mode tangent each)."""
     model = result.structure.model
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
-    FIT_PARAMS = model.fit_params
+    FIT_PARAMS = _check_params(model, params)
     out = {}
     with jax.enable_x64(True):
         for c, p in result.params.items():
@@ -117,14 +129,15 @@ def _collinearity(jac: np.ndarray, names: list[str]) -> dict:
     }
 
 
-def identifiability(result: FitResult, references: Mapping[str, Reference], *, subject=None, protocol=None) -> dict:
+def identifiability(result: FitResult, references: Mapping[str, Reference], *, subject=None, protocol=None,
+                    params: Sequence[str] | None = None) -> dict:
     """Condition number and collinear pairs: for the fitted structure's free quantities (all conditions
-    jointly), and for the model's fit parameters of each condition on its own."""
+    jointly), and for ``params`` (default: every fit parameter of the model) of each condition on its own."""
     st = result.structure
     model = st.model
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
-    FIT_PARAMS = model.fit_params
+    FIT_PARAMS = _check_params(model, params)
     free = [q.name for q in st.free_quantities]
     conds = st.conditions
     with jax.enable_x64(True):
@@ -153,5 +166,6 @@ def identifiability(result: FitResult, references: Mapping[str, Reference], *, s
                 q = p._replace(**{n: base[n] + z[i] * sc[n] for i, n in enumerate(FIT_PARAMS)})
                 return misfit(model.simulate_channels(q, subject, protocol), c)
 
-            per[c] = _collinearity(np.asarray(jax.jacfwd(res_c)(jnp.zeros(len(FIT_PARAMS)))), list(FIT_PARAMS))
+            per[c] = dict(_collinearity(np.asarray(jax.jacfwd(res_c)(jnp.zeros(len(FIT_PARAMS)))), list(FIT_PARAMS)),
+                          parameters=list(FIT_PARAMS))
     return {"joint": joint, "per_condition": per, "threshold": COLLINEAR}

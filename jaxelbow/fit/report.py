@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -319,8 +319,14 @@ def _range(iv) -> str:
 
 
 def format_table(result: FitResult, *, sensitivity=None, identifiability=None, uncertainty=None,
-                 truth: Mapping | None = None) -> str:
-    FIT_PARAMS, PARAM_UNITS = result.structure.model.fit_params, result.structure.model.param_units
+                 truth: Mapping | None = None, generating: Mapping[str, float] | None = None,
+                 columns: Sequence[str] | None = None) -> str:
+    """The fit's text table: each quantity's fitted value, MAP and intervals (and, with
+    ``generating`` = {quantity: value}, the value that made SYNTHETIC data, beside it); the
+    per-condition parameters (``columns``: which fields, default every fit parameter); the scores;
+    sensitivity and identifiability where given. ``truth``: the elbow's truth file (a block below)."""
+    PARAM_UNITS = result.structure.model.param_units
+    FIT_PARAMS = tuple(result.structure.model.fit_params if columns is None else columns)
     st = result.structure
     unc = uncertainty
     boot = unc.bootstrap["intervals"] if unc is not None and unc.bootstrap else None
@@ -330,9 +336,14 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
     if unc is not None:
         head += ["MAP", f"{pct} Laplace"] + ([f"{pct} subject bootstrap"] if boot else []) \
             + ([f"{pct} NUTS", "R-hat"] if post else [])
-    rows = [head + ["paper", "unit"]]
+    if generating is not None:
+        head.append("truth (SYNTHETIC)")
+    published = result.structure.model.presets_published  # a "paper" column only where there is a paper
+    rows = [head + (["paper", "unit"] if published else ["unit"])]
     edge = at_bound(result)
     for q in st.quantities:
+        if columns is not None and q.param not in FIT_PARAMS and q.name not in st.free:
+            continue  # a fixed quantity of a field outside ``columns``
         mark = "" if q.name in st.free else "  (fixed)"
         if q.name in edge:
             mark = f"  (at the {edge[q.name]} bound)"
@@ -347,7 +358,10 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
             if post:
                 rh = post["rhat"].get(q.name) if free else None
                 cells += [_range(post["intervals"][q.name]) if free else "-", "-" if rh is None else f"{rh:.3f}"]
-        rows.append(cells + [f"{q.paper:.4g}" if getattr(q, "published", True) else "-", f"{q.unit}{mark}"])
+        if generating is not None:
+            cells.append(f"{generating[q.name]:.4g}" if q.name in generating else "-")
+        rows.append(cells + ([f"{q.paper:.4g}" if getattr(q, "published", True) else "-"] if published else [])
+                    + [f"{q.unit}{mark}"])
     lines = _columns(rows, "l" + "r" * (len(rows[0]) - 2) + "l")  # the name and the unit left, numbers right
     if unc is not None:
         for name, c in unc.combinations.items():
@@ -390,27 +404,30 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
                          + "), which the fitted model lacks: the fitted values need not equal these")
     lines.append("")
     # the paper's CORA is its simulation against its own volunteers: context, not a comparable score
-    rows = [["condition", "CORA", "corr.", "phase", "size", "prog.", "ISO18571", "paper, vs its volunteers"]]
+    has_paper = bool(result.structure.model.published_cora)
+    rows = [["condition", "CORA", "corr.", "phase", "size", "prog.", "ISO18571"]
+            + (["paper, vs its volunteers"] if has_paper else [])]
     order = result.structure.model.conditions
     for c in [c for c in order if c in result.scores] + [c for c in result.scores if c not in order]:
         s = result.scores[c]
         r, iso = s["cora"], s["iso18571"]
         paper = result.structure.model.published_cora.get(c)
-        rows.append([c, *(f"{v:.3f}" for v in (r.total, r.corridor, r.phase, r.size, r.progression, iso.overall)),
-                     "-" if paper is None else f"{paper:.3f}"])
-    lines += _columns(rows, "lrrrrrrr")
+        rows.append([c, *(f"{v:.3f}" for v in (r.total, r.corridor, r.phase, r.size, r.progression, iso.overall))]
+                    + (["-" if paper is None else f"{paper:.3f}"] if has_paper else []))
+    lines += _columns(rows, "lrrrrrr" + ("r" if has_paper else ""))
     if sensitivity is not None:
         lines.append("")
         lines.append("sensitivity at the optimum: elasticity of the peak drop | exact CORA change for a 10 % change")
         lines.append("  (Δp = p; * = parameter at 0, Δp = 1 % of its range)")
-        rows = [["condition", *FIT_PARAMS]]
+        names = [n for n in FIT_PARAMS if all(n in row for row in sensitivity.values())]
+        rows = [["condition", *names]]
         for c, row in sensitivity.items():
             cells = []
-            for n in FIT_PARAMS:
+            for n in names:
                 e = row[n]
                 cells.append(f"{e['peak_elasticity']:+5.2f} |{e['exact_cora_change_10pct']:+7.4f}{'*' if e['at_zero'] else ' '}")
             rows.append([c, *cells])
-        lines += _columns(rows, "l" + "r" * len(FIT_PARAMS))
+        lines += _columns(rows, "l" + "r" * len(names))
     if identifiability is not None:
         j = identifiability["joint"]
         lines.append("")
@@ -420,15 +437,15 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
             lines.append("  the data cannot tell apart: " + ", ".join(f"{p['a']} and {p['b']}" for p in j["not_separable"]))
         for c, d in identifiability["per_condition"].items():
             top = d["most_collinear"][0]
-            lines.append(f"  {c} alone (7 parameters): condition number {d['condition_number']:.3g}, "
+            lines.append(f"  {c} alone ({len(d['parameters'])} parameters): condition number {d['condition_number']:.3g}, "
                          f"{top['a']}~{top['b']} {top['correlation']:+.4f}")
     return "\n".join(lines)
 
 
-def read_fit_json(path, option: str = "--fit", *, model: str = "elbow") -> dict:
-    """A fit.json of ``model`` of schema :data:`MIN_REPLAY_SCHEMA` or later (it records the protocol
-    and subject a replay needs; before schema 5 every fit.json was the elbow's), checked; every
-    problem is one line naming ``option`` and the file."""
+def read_fit_json(path, option: str = "--fit", *, model: str | None = "elbow") -> dict:
+    """A fit.json of ``model`` (None: of any registered model) of schema :data:`MIN_REPLAY_SCHEMA` or
+    later (it records the protocol and subject a replay needs; before schema 5 every fit.json was the
+    elbow's), checked; every problem is one line naming ``option`` and the file."""
     from pathlib import Path
 
     p = Path(path)
@@ -447,7 +464,12 @@ def read_fit_json(path, option: str = "--fit", *, model: str = "elbow") -> dict:
         raise InputError(f"{option} {path}: schema_version {v!r} does not record the protocol and subject "
                          f"(needs >= {MIN_REPLAY_SCHEMA}); rerun `jaxelbow fit` with this version")
     have = fit.get("model", "elbow")
-    if have != model:
+    if model is None:
+        from ..model import MODELS
+
+        if have not in MODELS:
+            raise InputError(f"{option} {path}: model {have!r} is not one of {', '.join(MODELS)}")
+    elif have != model:
         raise InputError(f"{option} {path}: a fit of the {have!r} model; this reads {model} fits")
     for key in ("parameters", "protocol", "subject", "objective", "data", "structure", "scores"):
         if key not in fit:
@@ -456,27 +478,25 @@ def read_fit_json(path, option: str = "--fit", *, model: str = "elbow") -> dict:
 
 
 def replay_setup(fit: dict, path, option: str = "--fit"):
-    """(subject, protocol) a fit.json of :func:`read_fit_json` simulated, checked (one line each)."""
-    from ..elbow.anthropometry import Subject, validate_subject
-    from ..elbow.protocol import Protocol
+    """(subject, protocol) a fit.json of :func:`read_fit_json` simulated, rebuilt by its model's
+    ``fit_setup`` (one line naming ``option`` and the file where a block is bad)."""
+    from ..model import get_model
 
     try:
-        protocol = Protocol(**fit["protocol"])
-        subject = Subject(**{k: float(v) for k, v in fit["subject"].items()})
-    except (TypeError, ValueError, AttributeError) as exc:
-        raise InputError(f"{option} {path}: protocol or subject block is malformed ({exc})") from None
-    validate_subject(subject)
-    return subject, protocol
+        return get_model(fit.get("model", "elbow")).fit_setup(fit)
+    except InputError as exc:
+        raise InputError(f"{option} {path}: {exc}") from None
 
 
 def replay_params(fit: dict, condition: str, path, option: str = "--fit"):
-    """The fitted :class:`~jaxelbow.elbow.params.ElbowParams` of ``condition`` in a fit.json (one line if
-    the condition is absent or its block malformed)."""
-    from ..elbow.model import ELBOW
+    """The fitted parameters (the model's ``Params``) of ``condition`` in a fit.json (one line if the
+    condition is absent or its block malformed)."""
+    from ..model import get_model
 
+    model = get_model(fit.get("model", "elbow"))
     if condition not in fit["parameters"]:
         raise InputError(f"--condition {condition!r} is not in {path} (has {', '.join(fit['parameters'])})")
     try:
-        return ELBOW.Params(**{k: float(v) for k, v in fit["parameters"][condition].items()})
+        return model.Params(**{k: float(v) for k, v in fit["parameters"][condition].items()})
     except (TypeError, ValueError, AttributeError) as exc:
         raise InputError(f"{option} {path}: parameters of {condition} are malformed ({exc})") from None

@@ -11,7 +11,7 @@ from ..errors import InputError
 from ..reference import Reference, reference_from_traces
 from ..structure import Structure, free_structure
 from .optimize import FitResult, fit
-from .uncertainty import LEVEL, Uncertainty, laplace, samples_from_traces
+from .uncertainty import LEVEL, Samples, Uncertainty, laplace, samples_from_traces
 
 __all__ = ["TraceFit", "fit_traces"]
 
@@ -22,6 +22,7 @@ class TraceFit:
     structure: Structure
     result: FitResult
     uncertainty: Uncertainty
+    samples: Samples  #: the raw samples of the likelihood (for the posterior sampler)
 
 
 def fit_traces(model, traces: Mapping, *, conditions: Sequence[str], channels: Sequence[str], free: Sequence[str],
@@ -46,6 +47,6 @@ def fit_traces(model, traces: Mapping, *, conditions: Sequence[str], channels: S
     structure = free_structure(model, conditions, free)
     result = fit(refs, structure, subject=subject, protocol=protocol, starts=starts, seed=seed, max_steps=max_steps,
                  learning_rate=learning_rate, progress=progress)
-    unc = laplace(result, samples_from_traces(traces, refs, source=source), subject=subject, protocol=protocol,
-                  level=level)
-    return TraceFit(refs, structure, result, unc)
+    samples = samples_from_traces(traces, refs, source=source)
+    unc = laplace(result, samples, subject=subject, protocol=protocol, level=level)
+    return TraceFit(refs, structure, result, unc, samples)
