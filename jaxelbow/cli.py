@@ -74,16 +74,17 @@ def _persistent_compilation_cache() -> None:
 
 
 def _model_command(argv: list[str]) -> list[str]:
-    """``fit --model body ...`` is ``body fit ...`` (each model's fit has its own options and defaults);
-    ``--model elbow`` is the elbow's ``fit`` as it is."""
-    if not argv or argv[0] != "fit":
+    """``fit --model body ...`` is ``body fit ...`` and ``select --model body ...`` is ``body select
+    ...`` (each model's command has its own options and defaults); ``--model elbow`` is the elbow's
+    command as it is."""
+    if not argv or argv[0] not in ("fit", "select"):
         return argv
     rest = list(argv[1:])
     for i, a in enumerate(rest):
         if a == "--model" and i + 1 < len(rest) and rest[i + 1] == "body":
-            return ["body", "fit", *rest[:i], *rest[i + 2:]]
+            return ["body", argv[0], *rest[:i], *rest[i + 2:]]
         if a == "--model=body":
-            return ["body", "fit", *rest[:i], *rest[i + 1:]]
+            return ["body", argv[0], *rest[:i], *rest[i + 1:]]
     return argv
 
 

@@ -11,6 +11,8 @@ Quantities not freed are held at their published values.
 
 from __future__ import annotations
 
+import dataclasses
+
 from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence
 
@@ -97,6 +99,20 @@ def free_structure(model, conditions: Sequence[str] | None = None, free: Sequenc
         return {c: model.preset(c)._replace(**{p: v[f"{p}[{c}]"] for p in model.fit_params}) for c in conditions}
 
     return Structure("free", conditions, quantities, free_names, build, model)
+
+
+def named_free(name: str, fields: Sequence[str]) -> Callable:
+    """A structure builder for a model's ``structures``: the free structure that frees ``fields``
+    (one value per condition), called ``name`` (e.g. the body's "gains" or "gains+latencies")."""
+    fields = tuple(fields)
+
+    def build(model, conditions=None, free=None) -> Structure:
+        if free is not None and tuple(free) != fields:
+            raise InputError(f"the {name!r} structure frees {', '.join(fields)}; it takes no other --free")
+        return dataclasses.replace(free_structure(model, conditions, fields), name=name)
+
+    build.__doc__ = f"The {name!r} structure: free {', '.join(fields)} per condition."
+    return build
 
 
 def check_free(free, names, structure):

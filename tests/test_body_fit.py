@@ -102,6 +102,21 @@ def test_fit_command_bad_input_is_one_line(argv, needle, tmp_path, capsys):
     assert not (tmp_path / "o" / "fit.json").exists()
 
 
+@pytest.mark.parametrize("argv, needle", [
+    (["select", "--model", "body", "--candidates", "gains,nope"], "unknown structure 'nope'; valid: gains,"),
+    (["body", "select", "--candidates", "gains,gains"], "names a structure twice"),
+    (["body", "select", "--channels", "neck_x"], "unknown channel 'neck_x'"),
+    (["select", "--model", "body", "--data", "missing.csv"], "missing.csv"),
+])
+def test_select_command_bad_input_is_one_line(argv, needle, tmp_path, capsys):
+    from jaxelbow.cli import main
+
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+    assert not (tmp_path / "o" / "selection.json").exists()
+
+
 def test_channels_are_documented():
     from pathlib import Path
 

@@ -17,6 +17,7 @@ from jaxelbow.errors import InputError
 from jaxelbow.fit import fit, free_structure, make_structure
 from jaxelbow.model import MEMBERS, Model, ModelProtocol, PopulationDesign, get_model, missing_members
 from jaxelbow.reference import reference_from_trace
+from jaxelbow.structure import named_free
 
 
 # --- a third model, written against the interface only ------------------------------------------------
@@ -73,7 +74,8 @@ class KneeModel:
     default_subject: KneeSubject = KneeSubject()
     Protocol: type = KneeProtocol
     default_protocol: KneeProtocol = KneeProtocol()
-    structures: dict = field(default_factory=dict)
+    structures: dict = field(default_factory=lambda: {"gain": named_free("gain", ("kp",)),
+                                                      "gain+delay": named_free("gain+delay", ("kp", "delay"))})
     subject_label: str = "reference"
     summaries: tuple = (("ankle_x", "ankle_x", "max", 1e3, "mm"),)
     sweep_reference_kinds: tuple = ("traces",)
@@ -241,3 +243,30 @@ def test_laplace_reads_a_record_on_its_own_time_axis():
     lo, hi = u.intervals["delay[unaware]"]  # measured: 29.9-30.1 ms
     assert lo <= 0.03 <= hi, (lo, hi)
     assert u.map_values["kp[unaware]"] == pytest.approx(60.0, rel=0.005)  # measured 60.05
+
+
+def test_model_selection_of_a_third_model_without_a_held_out_trial():
+    """The shared model selection on one noisy SYNTHETIC knee trace per condition (made with a 30 ms
+    latency in the unaware condition): the structure that frees the latency wins on BIC, there is no
+    held-out split (each row says None), and the table says why."""
+    from jaxelbow.fit.selection import compare, format_selection
+    from jaxelbow.fit.uncertainty import samples_from_traces
+
+    protocol = KNEE.default_protocol
+    truth = KNEE.preset("unaware")._replace(kp=60.0, delay=0.03)
+    t = np.asarray(KNEE.output_times(protocol))
+    y = np.asarray(KNEE.simulate_channels(truth, protocol=protocol)["ankle_x"])
+    ts = t[::15]
+    ys = np.interp(ts, t, y) + np.random.default_rng(1).normal(0.0, 2e-4, ts.size)
+    traces = {"unaware": {"ankle_x": (ts, ys)}}
+    refs = {"unaware": reference_from_trace("unaware", ts, ys, protocol, channel="ankle_x", source="SYNTHETIC knee")}
+    rows = compare(refs, samples_from_traces(traces, refs), KNEE, ("gain", "gain+delay"), protocol=protocol,
+                   starts=2, max_steps=80, progress=False)
+    by = {r["structure"]: r for r in rows}
+    assert by["gain"]["free"] == 1 and by["gain+delay"]["free"] == 2 and by["gain"]["parameters"] == 2
+    assert by["gain+delay"]["delta_bic"] == 0 < by["gain"]["delta_bic"]
+    assert all(r["heldout"] is None and r["heldout_cora"] is None for r in rows)
+    text = format_selection(rows, no_heldout="one trace per condition")
+    assert "held-out: none (one trace per condition)" in text and text.splitlines()[1].split()[-1] == "-"
+    with pytest.raises(InputError, match="frees kp; it takes no other --free"):
+        make_structure(KNEE, "gain", ("unaware",), ("kp", "delay"))

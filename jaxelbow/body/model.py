@@ -99,7 +99,14 @@ class BodyModel:
 
     @property
     def structures(self):
-        return {}
+        """Named structures for model selection (``jaxelbow select --model body``): neck and spine
+        gains; with their latencies (the fit's default); with the head- and torso-in-space weights."""
+        from ..structure import named_free
+
+        gains = ("kp_neck", "kp_spine")
+        lat = gains + ("latency_neck", "latency_spine")
+        return {"gains": named_free("gains", gains), "gains+latencies": named_free("gains+latencies", lat),
+                "gains+latencies+in-space": named_free("gains+latencies+in-space", lat + ("w_head", "w_torso"))}
 
     def preset(self, condition: str) -> BodyParams:
         return body_preset(condition)

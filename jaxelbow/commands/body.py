@@ -56,13 +56,14 @@ def register(subparsers) -> None:
                    "braking, frontal for lateral manoeuvres) at keyframes over the whole record, and the channels' time histories (elbow-jerk: the hand drop and the torques)")
     s.set_defaults(func=run)
     _register_fit(sub)
+    _register_select(sub)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
 
 
 def _register_fit(sub) -> None:
-    from ._common import add_body_subject_args, add_posterior_args
+    from ._common import add_posterior_args
 
     f = sub.add_parser(
         "fit", help="fit group gains and latencies to test traces by gradient through the simulation",
@@ -72,14 +73,117 @@ def _register_fit(sub) -> None:
         "sampled at 30 frames/s with noise. Every fit also reports the most probable values (MAP) and 95 %% "
         "Laplace intervals of a Gaussian likelihood of the raw samples, one noise SD per condition and "
         "channel (docs/fitting.md).")
+    _add_body_data_args(f)
+    f.add_argument("--free", default=None, help="parameters to fit, comma-separated "
+                   "(default kp_neck,latency_neck,kp_spine,latency_spine)")
+    f.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="subject bootstrap of the intervals (needs test data of several subjects; body test traces "
+                   "hold one trace per channel, so it is refused for them)")
+    f.add_argument("--level", type=float, default=0.95, help="interval probability (default 0.95)")
+    f.add_argument("--sensitivity", action="store_true",
+                   help="also print elasticities and identifiability of the free fields (forward mode, one tangent each)")
+    add_posterior_args(f)
+    f.add_argument("--out", metavar="DIR", help="output folder (default body_fit_results): fit.json, fit.png, "
+                   "and for synthetic data the traces used (synthetic_traces.csv)")
+    f.add_argument("--json", action="store_true", help="print fit.json to stdout")
+    f.set_defaults(func=run_fit)
+
+
+BODY_CANDIDATES = "gains,gains+latencies,gains+latencies+in-space"
+
+
+def _register_select(sub) -> None:
+    f = sub.add_parser(
+        "select", help="compare body fit structures: CORA, ISO/TS 18571, AIC and BIC",
+        description="Model selection for the whole body (docs/body.md#model-selection): fit each candidate structure "
+        "(gains: kp_neck, kp_spine; gains+latencies: with latency_neck, latency_spine; gains+latencies+in-space: "
+        "with the head- and torso-in-space weights w_head, w_torso; one value per condition) to the test traces and "
+        "tabulate exact CORA, ISO/TS 18571 and the Gaussian log-likelihood with AIC and BIC at the MAP. Body test "
+        "traces hold one trace per condition and channel, so there is no trial to hold out: the table says so and "
+        "has no held-out scores. Without --data the traces are the SYNTHETIC demonstration of `body fit` "
+        "(made by the model with the gains and latencies free). Writes selection.json and selection.csv.")
+    _add_body_data_args(f)
+    f.add_argument("--candidates", default=BODY_CANDIDATES, help=f"comma-separated structures (default {BODY_CANDIDATES})")
+    f.add_argument("--out", metavar="DIR", help="output folder (default body_selection): selection.json, selection.csv, "
+                   "and for synthetic data the traces used (synthetic_traces.csv)")
+    f.set_defaults(func=run_select)
+
+
+NO_HELDOUT = "body test traces hold one trace per condition and channel: no second trial to hold out"
+
+
+def run_select(args) -> int:
+    import time
+
+    t0 = time.perf_counter()
+    out_dir, conditions, channels, weights, sc = _body_inputs(args, "body_selection",
+                                                              ("selection.json", "selection.csv"))
+    from ..body.model import BODY
+    from ..structure import make_structure
+
+    candidates = [c.strip() for c in args.candidates.split(",") if c.strip()]
+    if not candidates:
+        raise InputError(f"--candidates {args.candidates!r} names no structure")
+    if len(set(candidates)) != len(candidates):
+        raise InputError(f"--candidates {args.candidates!r} names a structure twice")
+    for name in candidates:  # an unknown name: one line listing the valid ones, before any work
+        make_structure(BODY, name)
+    subject, protocol, traces, truth, source = _body_traces(args, conditions, channels, sc)
+    from ..body.data import SYNTHETIC_TRUTH, write_body_traces
+    from ..fit.report import file_sha256, provenance, write_json
+    from ..fit.selection import compare, format_selection
+    from ..fit.traces import trace_references
+    from ..fit.uncertainty import samples_from_traces
+    from .select import write_selection_csv
+
+    print(f"comparing {', '.join(candidates)} for {', '.join(conditions)} on {', '.join(channels)}; data: "
+          + ("SYNTHETIC " if truth else "") + source, file=sys.stderr)
+    refs = trace_references(traces, conditions=conditions, channels=channels, protocol=protocol, weights=weights,
+                            source=source)
+    samples = samples_from_traces(traces, refs, source=source)
+
+    def report(name, stage):
+        print(f"  fitting {name}: {stage}", file=sys.stderr)
+
+    rows = compare(refs, samples, BODY, candidates, subject=subject, protocol=protocol, starts=args.starts,
+                   max_steps=args.steps, seed=args.seed, learning_rate=args.learning_rate,
+                   progress=not args.no_progress and sys.stderr.isatty(), report=report)
+    label = "scored on SYNTHETIC traces made by the body model itself, not measured data" if truth else None
+    data = {"source": str((out_dir / "synthetic_traces.csv").resolve()) if truth else str(Path(args.data).resolve()),
+            "description": source, "synthetic": truth is not None, "conditions": conditions, "channels": channels,
+            "n_traces": len(conditions) * len(channels), "subjects": [0]}
+    if truth is not None:
+        write_body_traces(out_dir / "synthetic_traces.csv", traces,
+                          comment="SYNTHETIC: made by jaxelbow's body model (not people): " + json.dumps(SYNTHETIC_TRUTH))
+        data["truth"] = dict(SYNTHETIC_TRUTH)
+    data["sha256"] = file_sha256(data["source"])
+    payload = {"schema_version": 2, "model": "body", "candidates": rows, "heldout": None, "no_heldout": NO_HELDOUT,
+               "data": data, **BODY.fit_record(subject, protocol),
+               "settings": {"starts": args.starts, "steps": args.steps, "seed": args.seed,
+                            "learning_rate": args.learning_rate, "weights": weights},
+               "provenance": provenance(getattr(args, "argv", None)), "run_time_s": time.perf_counter() - t0}
+    write_json(out_dir / "selection.json", payload)
+    write_selection_csv(out_dir / "selection.csv", rows, truth is not None, label=label or "")
+    print(format_selection(rows, synthetic=truth is not None, no_heldout=NO_HELDOUT,
+                           synthetic_label=label or ""))
+    if truth is not None:
+        print(f"the SYNTHETIC traces were made with {', '.join(f'{k} = {v:g}' for k, v in SYNTHETIC_TRUTH.items())} "
+              "(the other fields at the preset): the generating structure is gains+latencies")
+    print()
+    print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out_dir / 'selection.json'} and {out_dir / 'selection.csv'}")
+    return 0
+
+
+def _add_body_data_args(f) -> None:
+    """The test data, load case, occupant and optimiser options of ``body fit`` and ``body select``."""
+    from ._common import add_body_subject_args
+
     f.add_argument("--data", metavar="CSV", help="test traces: columns condition,channel,unit,time_s,value "
                    "(docs/formats.md), or a WebPlotDigitizer export with --wpd-mapping; default: a synthetic demonstration")
     f.add_argument("--wpd-mapping", metavar="CSV", help="--data is a WebPlotDigitizer 'export all datasets' CSV; this "
                    "file says which dataset is which: columns dataset,condition,channel,x_unit,y_unit")
     f.add_argument("--condition", default="relaxed_unaware", help="body condition(s), comma-separated "
                    "(relaxed_unaware, relaxed_aware, braced_unaware, braced_aware; default relaxed_unaware)")
-    f.add_argument("--free", default=None, help="parameters to fit, comma-separated "
-                   "(default kp_neck,latency_neck,kp_spine,latency_spine)")
     f.add_argument("--channels", default="head_x,t1_x,head_pitch",
                    help="channels to score, comma-separated (default head_x,t1_x,head_pitch)")
     f.add_argument("--weights", default=None, help="channel weights, e.g. head_x=2,t1_x=1 (default equal)")
@@ -96,18 +200,7 @@ def _register_fit(sub) -> None:
     f.add_argument("--steps", type=int, default=30, help="most gradient steps (default 30)")
     f.add_argument("--learning-rate", type=float, default=0.1, help="Adam step in the bounded coordinate (default 0.1)")
     f.add_argument("--seed", type=int, default=0)
-    f.add_argument("--bootstrap", type=int, default=0, metavar="N",
-                   help="subject bootstrap of the intervals (needs test data of several subjects; body test traces "
-                   "hold one trace per channel, so it is refused for them)")
-    f.add_argument("--level", type=float, default=0.95, help="interval probability (default 0.95)")
-    f.add_argument("--sensitivity", action="store_true",
-                   help="also print elasticities and identifiability of the free fields (forward mode, one tangent each)")
-    add_posterior_args(f)
-    f.add_argument("--out", metavar="DIR", help="output folder (default body_fit_results): fit.json, fit.png, "
-                   "and for synthetic data the traces used (synthetic_traces.csv)")
     f.add_argument("--no-progress", action="store_true", help="no progress bar")
-    f.add_argument("--json", action="store_true", help="print fit.json to stdout")
-    f.set_defaults(func=run_fit)
 
 
 def _names(text, valid, what):
@@ -120,26 +213,25 @@ def _names(text, valid, what):
     return names
 
 
-def run_fit(args) -> int:
-    import time
+def _body_inputs(args, default_out: str, out_files) -> tuple:
+    """The checks ``body fit`` and ``body select`` share, before any work: (output folder,
+    conditions, channels, weights, scenario). Paths are checked before JAX is imported."""
+    import math
 
-    from ._common import (body_subject_from_args, check_input_paths, check_output_dir, check_output_path,
-                          check_posterior_args, parse_assignments)
+    from ._common import check_input_paths, check_output_dir, check_output_path, parse_assignments
 
-    t0 = time.perf_counter()
     if args.wpd_mapping is not None and args.data is None:
         raise InputError("--wpd-mapping needs --data (the WebPlotDigitizer export it maps)")
     check_input_paths(("--data", args.data), ("--wpd-mapping", args.wpd_mapping))  # before JAX
-    out_dir = check_output_dir(args.out or "body_fit_results", "--out", explicit=args.out is not None,
+    out_dir = check_output_dir(args.out or default_out, "--out", explicit=args.out is not None,
                                inputs=() if args.data is None else (args.data,))
-    for name in ("fit.json", "fit.png") + (() if args.data else ("synthetic_traces.csv",)):
+    for name in tuple(out_files) + (() if args.data else ("synthetic_traces.csv",)):
         check_output_path(out_dir / name, "--out")
     from ..body.controller import BODY_CONDITIONS
-    from ..body.model import BODY, BODY_CHANNELS
+    from ..body.model import BODY_CHANNELS
 
     conditions = _names(args.condition, BODY_CONDITIONS, "condition")
     channels = _names(args.channels, BODY_CHANNELS, "channel")
-    free = _names(args.free or ",".join(BODY.default_free), BODY.fit_params, "parameter")
     weights = None
     if args.weights:
         weights = parse_assignments([w for w in args.weights.split(",") if w.strip()], "--weights")
@@ -154,22 +246,20 @@ def run_fit(args) -> int:
             raise InputError(f"--{opt} {getattr(args, opt)!r} must be >= 1")
     if args.seed < 0:
         raise InputError(f"--seed {args.seed!r} must be >= 0")
-    if args.bootstrap < 0:
-        raise InputError(f"--bootstrap {args.bootstrap!r} must be >= 0")
-    if not 0 < args.level < 1:
-        raise InputError(f"--level {args.level!r} must lie between 0 and 1")
-    check_posterior_args(args)
-    if args.bootstrap:  # before any work: body test traces are one trace per condition and channel
-        raise InputError(f"--bootstrap {args.bootstrap}: a subject bootstrap resamples subjects, and body test traces "
-                         "hold one trace per condition and channel (one subject): there is nothing to resample")
-    import math
-
     if not (math.isfinite(args.learning_rate) and args.learning_rate > 0):
         raise InputError(f"--learning-rate {args.learning_rate!r} must be finite and > 0")
+    return out_dir, conditions, channels, weights, sc
+
+
+def _body_traces(args, conditions, channels, sc) -> tuple:
+    """(subject, protocol, traces, truth or None, source description) of the body options: the test
+    traces read from --data, or the SYNTHETIC demonstration's (made by the model at SYNTHETIC_TRUTH)."""
+    from ._common import body_subject_from_args
+
     subject = body_subject_from_args(args)
-    from ..body.data import SYNTHETIC_TRUTH, read_body_traces, synthetic_body_traces, write_body_traces
+    from ..body.data import SYNTHETIC_TRUTH, read_body_traces, synthetic_body_traces
+    from ..body.model import BODY
     from ..body.rollout import BodyProtocol
-    from ..fit.traces import fit_traces
 
     protocol = BodyProtocol(scenario=sc, occupant=args.occupant, belt=args.belt)
     truth = None
@@ -185,6 +275,31 @@ def run_fit(args) -> int:
     else:
         traces = read_body_traces(args.data)
         source = str(Path(args.data).resolve())
+    return subject, protocol, traces, truth, source
+
+
+def run_fit(args) -> int:
+    import time
+
+    from ._common import check_posterior_args
+
+    t0 = time.perf_counter()
+    out_dir, conditions, channels, weights, sc = _body_inputs(args, "body_fit_results", ("fit.json", "fit.png"))
+    from ..body.model import BODY
+
+    free = _names(args.free or ",".join(BODY.default_free), BODY.fit_params, "parameter")
+    if args.bootstrap < 0:
+        raise InputError(f"--bootstrap {args.bootstrap!r} must be >= 0")
+    if not 0 < args.level < 1:
+        raise InputError(f"--level {args.level!r} must lie between 0 and 1")
+    check_posterior_args(args)
+    if args.bootstrap:  # before any work: body test traces are one trace per condition and channel
+        raise InputError(f"--bootstrap {args.bootstrap}: a subject bootstrap resamples subjects, and body test traces "
+                         "hold one trace per condition and channel (one subject): there is nothing to resample")
+    subject, protocol, traces, truth, source = _body_traces(args, conditions, channels, sc)
+    from ..body.data import SYNTHETIC_TRUTH, write_body_traces
+    from ..fit.traces import fit_traces
+
     if not args.json:
         print(f"fitting {', '.join(free)} for {', '.join(conditions)} on {', '.join(channels)}; data: "
               + ("SYNTHETIC " if truth else "") + source, file=sys.stderr)

@@ -30,6 +30,9 @@ def register(sub) -> None:
     p.add_argument("--steps", type=int, default=300, help="maximum optimiser steps per fit (default 300)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start sampler")
     p.add_argument("--out", help="output folder for selection.json and selection.csv (default ./selection)")
+    p.add_argument("--model", choices=("elbow", "body"), default="elbow",
+                   help="elbow (default: this command's options) or body: the same command as `jaxelbow body select` "
+                   "with its own options and defaults (`jaxelbow body select --help`)")
     p.add_argument("--no-progress", action="store_true", help="no progress display")
     from ._common import add_isomme_args
 
@@ -40,6 +43,9 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from ._common import check_input_paths, check_output_dir, check_output_path
 
+    if args.model != "elbow":  # `select --model body` is routed to `body select` before parsing (jaxelbow.cli)
+        raise InputError(f"--model {args.model}: give it as `jaxelbow select --model {args.model} ...` or "
+                         f"`jaxelbow {args.model} select ...`")
     t0 = time.perf_counter()
     check_input_paths(("--data", args.data), ("--mapping", getattr(args, "mapping", None)))  # before JAX
     out_dir = check_output_dir(args.out or "selection", "--out", explicit=args.out is not None,
@@ -57,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from ..dataset import is_synthetic
     from ..elbow.model import ELBOW
     from ..fit.report import file_sha256, provenance, write_json
-    from ..fit.selection import compare, format_selection
+    from ..fit.selection import compare_responses, format_selection
     from ..structure import make_structure
     from ..resources import default_dataset
 
@@ -76,16 +82,16 @@ def run(args: argparse.Namespace) -> int:
     def report(name, stage):
         print(f"  fitting {name}: {stage}", file=sys.stderr)
 
-    rows = compare(responses, ELBOW, candidates, conditions=conditions, starts=args.starts, max_steps=args.steps,
+    rows = compare_responses(responses, ELBOW, candidates, conditions=conditions, starts=args.starts, max_steps=args.steps,
                    seed=args.seed, progress=not args.no_progress and sys.stderr.isatty(), report=report)
-    payload = {"schema_version": 1, "candidates": rows,
+    payload = {"schema_version": 2, "model": "elbow", "candidates": rows,
                "data": {"source": str(src), "synthetic": synthetic, "sha256": file_sha256(src),
                         "subjects": responses.subjects(), "n_traces": len(responses)},
                "settings": {"starts": args.starts, "steps": args.steps, "seed": args.seed},
                "provenance": provenance(getattr(args, "argv", None)),
                "run_time_s": time.perf_counter() - t0}
     write_json(out_dir / "selection.json", payload)
-    _write_csv(out_dir / "selection.csv", rows, synthetic)
+    write_selection_csv(out_dir / "selection.csv", rows, synthetic)
     print(format_selection(rows, synthetic=synthetic))
     print()
     print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out_dir / 'selection.json'} and {out_dir / 'selection.csv'}")
@@ -99,9 +105,13 @@ COLUMNS = (("structure", "structure"), ("free", "free_quantities"), ("parameters
            ("heldout_nlpd", "heldout_nlpd_nats_per_sample"))
 
 
-def _write_csv(path, rows, synthetic):
+def write_selection_csv(path, rows, synthetic, label="scored on SYNTHETIC virtual volunteers (jaxelbow synth), not "
+                        "measured data"):
+    """selection.csv: a row per candidate (an empty cell where a candidate has no held-out score)."""
     from .._io import write_csv
 
-    write_csv(path, [c for _, c in COLUMNS],
-              [[r[k] if isinstance(r[k], (str, int)) else f"{r[k]:.6g}" for k, _ in COLUMNS] for r in rows],
-              comments=["scored on SYNTHETIC virtual volunteers (jaxelbow synth), not measured data"] if synthetic else [])
+    def cell(v):
+        return "" if v is None else v if isinstance(v, (str, int)) else f"{v:.6g}"
+
+    write_csv(path, [c for _, c in COLUMNS], [[cell(r[k]) for k, _ in COLUMNS] for r in rows],
+              comments=[label] if synthetic else [])

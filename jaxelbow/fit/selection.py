@@ -17,16 +17,17 @@ lean on that assumption, so read them first.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from dataclasses import dataclass
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from ..errors import InputError
 from .optimize import fit
 from ..structure import make_structure
-from .uncertainty import AUTOCORRELATED, laplace, predictive_nll, samples_from_responses
+from .uncertainty import AUTOCORRELATED, Samples, laplace, predictive_nll, samples_from_responses
 
-__all__ = ["compare", "CANDIDATES", "format_selection"]
+__all__ = ["compare", "compare_responses", "HeldOut", "CANDIDATES", "format_selection"]
 
 #: default candidates: (label, structure name)
 CANDIDATES = ("paper", "paper+kd", "paper+activation", "free")
@@ -54,14 +55,51 @@ def _scores(result, references, subject, protocol):
     return cora, iso
 
 
-def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, subject=None, protocol=None,
-            conditions: Sequence[str] | None = None, starts: int = 32, max_steps: int = 300, seed: int = 0,
-            progress: bool = True, report=None) -> list[dict]:
-    """One row per candidate structure (module docstring). ``report(label, stage)`` is called before
-    each fit (a progress line)."""
-    import jax
+@dataclass
+class HeldOut:
+    """A held-out split: fit to ``fit_refs`` (likelihood ``fit_samples``), score on ``test_refs``
+    (``test_samples``), which the fit has not seen; ``what`` says what is held out."""
 
+    fit_refs: Mapping
+    fit_samples: Samples
+    test_refs: Mapping
+    test_samples: Samples
+    what: str
+
+
+def compare_responses(responses, model, candidates: Sequence[str] = CANDIDATES, *, conditions: Sequence[str] | None = None,
+                      protocol=None, **kw) -> list[dict]:
+    """:func:`compare` on test responses of several trials (the elbow's): every trial for the fit,
+    and trial 1 against trial 2 held out."""
     from ..reference import references_from_responses
+
+    protocol = model.default_protocol if protocol is None else protocol
+    for name in candidates:
+        make_structure(model, name)  # an unknown name: one line listing the valid ones, before any work
+    refs = references_from_responses(responses, protocol, conditions=conditions)
+    conds = tuple(refs)
+    first, second = _trials(responses, 1), _trials(responses, 2)
+    refs1 = references_from_responses(first, protocol, conditions=conds)
+    refs2 = references_from_responses(second, protocol, conditions=conds)
+    held = HeldOut(refs1, samples_from_responses(first, refs1), refs2, samples_from_responses(second, refs2),
+                   "fitted to trial 1, scored on trial 2")
+    return compare(refs, samples_from_responses(responses, refs), model, candidates, heldout=held, protocol=protocol,
+                   **kw)
+
+
+def _loglik(u) -> float:
+    """The Gaussian log-likelihood at the MAP with each segment's noise SD at its estimate."""
+    return -sum(u.n_samples[k] / 2 * (math.log(2 * math.pi * u.noise_sd[k] ** 2) + 1) for k in u.noise_sd)
+
+
+def compare(refs: Mapping, samples: Samples, model, candidates: Sequence[str], *, heldout: HeldOut | None = None,
+            subject=None, protocol=None, starts: int = 32, max_steps: int = 300, seed: int = 0,
+            learning_rate: float = 0.1, progress: bool = True, report=None) -> list[dict]:
+    """One row per candidate structure of ``model`` (module docstring), fitted to ``refs`` with the
+    likelihood of ``samples`` (k = the free quantities + one noise SD per segment), and where
+    ``heldout`` is given fitted to its part and scored on the rest (else the held-out entries are
+    None). ``report(label, stage)`` is called before each fit (a progress line)."""
+    import jax
 
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
@@ -69,46 +107,49 @@ def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, subject
         raise InputError("no candidate structures to compare")
     for name in candidates:
         make_structure(model, name)  # an unknown name: one line listing the valid ones
-    refs = references_from_responses(responses, protocol, conditions=conditions)
     conds = tuple(refs)
-    first, second = _trials(responses, 1), _trials(responses, 2)
-    refs1 = references_from_responses(first, protocol, conditions=conds)
-    refs2 = references_from_responses(second, protocol, conditions=conds)
-    samples = samples_from_responses(responses, refs)
-    samples1, samples2 = samples_from_responses(first, refs1), samples_from_responses(second, refs2)
+    kw = dict(subject=subject, protocol=protocol, starts=starts, max_steps=max_steps, seed=seed,
+              learning_rate=learning_rate, progress=progress)
     rows = []
     for name in candidates:
         st = make_structure(model, name, conds)
         if report:
-            report(name, "all trials")
-        r = fit(refs, st, subject=subject, protocol=protocol, starts=starts, max_steps=max_steps, seed=seed,
-                progress=progress)
+            report(name, "all data")
+        r = fit(refs, st, **kw)
         u = laplace(r, samples, subject=subject, protocol=protocol, profile_points=0)
         n = sum(u.n_samples.values())
-        k = len(st.free) + len(conds)
-        loglik = -sum(u.n_samples[c] / 2 * (math.log(2 * math.pi * u.noise_sd[c] ** 2) + 1) for c in conds)
-        if report:
-            report(name, "trial 1 (held out: trial 2)")
-        r1 = fit(refs1, st, subject=subject, protocol=protocol, starts=starts, max_steps=max_steps, seed=seed,
-                 progress=progress)
-        u1 = laplace(r1, samples1, subject=subject, protocol=protocol, profile_points=0)
-        with jax.enable_x64(True):
-            cora2, iso2 = _scores(r1, refs2, subject, protocol)
-        nlpd = predictive_nll(r1, u1.map_values, samples2, u1.noise_sd, subject=subject, protocol=protocol)
-        rows.append({
+        k = len(st.free) + len(u.noise_sd)
+        loglik = _loglik(u)
+        row = {
             "structure": name, "free": len(st.free), "parameters": k, "samples": n,
             "cora": float(np.mean([r.scores[c]["cora"].total for c in conds])),
             "iso18571": float(np.mean([r.scores[c]["iso18571"].overall for c in conds])),
             "log_likelihood": loglik, "aic": 2 * k - 2 * loglik, "bic": k * math.log(n) - 2 * loglik,
-            "heldout_cora": float(np.mean(list(cora2.values()))), "heldout_iso18571": float(np.mean(list(iso2.values()))),
-            "heldout_nlpd": float(np.mean([nlpd[c] for c in conds])),
-            "heldout_per_condition": {c: {"cora": cora2[c], "iso18571": iso2[c], "nlpd": nlpd[c]} for c in conds},
-            "converged": {"all": r.stopped == "converged", "trial1": r1.stopped == "converged",
-                          "map_all": u.map_converged, "map_trial1": u1.map_converged},
+            "heldout": None if heldout is None else heldout.what,
+            "heldout_cora": None, "heldout_iso18571": None, "heldout_nlpd": None, "heldout_per_condition": None,
+            "converged": {"all": r.stopped == "converged", "map_all": u.map_converged},
             "undetermined": list(u.undetermined),
             "residual_lag1_autocorrelation": u.max_lag1,
             "values": r.values, "map": u.map_values,
-        })
+        }
+        if heldout is not None:
+            if report:
+                report(name, heldout.what)
+            r1 = fit(heldout.fit_refs, st, **kw)
+            u1 = laplace(r1, heldout.fit_samples, subject=subject, protocol=protocol, profile_points=0)
+            with jax.enable_x64(True):
+                cora2, iso2 = _scores(r1, heldout.test_refs, subject, protocol)
+            nlpd = predictive_nll(r1, u1.map_values, heldout.test_samples, u1.noise_sd, subject=subject,
+                                  protocol=protocol)
+            nl = {c: float(np.mean([nlpd[key] for key in heldout.test_samples.keys_of(c)])) for c in conds}
+            row.update({
+                "heldout_cora": float(np.mean(list(cora2.values()))),
+                "heldout_iso18571": float(np.mean(list(iso2.values()))),
+                "heldout_nlpd": float(np.mean(list(nl.values()))),
+                "heldout_per_condition": {c: {"cora": cora2[c], "iso18571": iso2[c], "nlpd": nl[c]} for c in conds},
+            })
+            row["converged"].update({"heldout_fit": r1.stopped == "converged", "map_heldout_fit": u1.map_converged})
+        rows.append(row)
     best_aic = min(row["aic"] for row in rows)
     best_bic = min(row["bic"] for row in rows)
     for row in rows:
@@ -117,21 +158,30 @@ def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, subject
     return rows
 
 
-def format_selection(rows: list[dict], *, synthetic: bool = False) -> str:
+def format_selection(rows: list[dict], *, synthetic: bool = False, no_heldout: str | None = None,
+                     synthetic_label: str = "scored on SYNTHETIC virtual volunteers (jaxelbow synth), not measured data") -> str:
+    """The selection table; ``no_heldout``: why there are no held-out scores (rows without them)."""
     from .report import _columns
+
+    def f3(v):
+        return "-" if v is None else f"{v:.3f}"
 
     head = ["structure", "free", "CORA", "ISO18571", "log L", "ΔAIC", "ΔBIC", "held-out CORA", "held-out ISO",
             "held-out NLPD"]
     body = [[r["structure"], str(r["free"]), f"{r['cora']:.3f}", f"{r['iso18571']:.3f}", f"{r['log_likelihood']:.1f}",
-             f"{r['delta_aic']:.1f}", f"{r['delta_bic']:.1f}", f"{r['heldout_cora']:.3f}",
-             f"{r['heldout_iso18571']:.3f}", f"{r['heldout_nlpd']:.3f}"] for r in rows]
-    lines = (["scored on SYNTHETIC virtual volunteers (jaxelbow synth), not measured data"] if synthetic else []) \
-        + _columns([head, *body], "lrrrrrrrrr")
+             f"{r['delta_aic']:.1f}", f"{r['delta_bic']:.1f}", f3(r["heldout_cora"]),
+             f3(r["heldout_iso18571"]), f3(r["heldout_nlpd"])] for r in rows]
+    lines = ([synthetic_label] if synthetic else []) + _columns([head, *body], "lrrrrrrrrr")
     lines.append("")
-    lines.append("CORA, ISO18571: mean over conditions of the CORA fit to all trials; log L, AIC, BIC at the MAP "
-                 "(independent Gaussian samples)")
-    lines.append("held-out: fitted to trial 1, scored on trial 2 (CORA and ISO/TS 18571 against trial 2's mean; "
-                 "NLPD: mean negative log predictive density per trial-2 sample [nats], lower is better)")
+    lines.append("CORA, ISO18571: mean over conditions of the CORA fit to all the data; log L, AIC, BIC at the MAP "
+                 "(independent Gaussian samples, one noise SD per condition and channel)")
+    what = next((r["heldout"] for r in rows if r.get("heldout")), None)
+    if what:
+        lines.append(f"held-out: {what} (CORA and ISO/TS 18571 against the held-out mean; "
+                     "NLPD: mean negative log predictive density per held-out sample [nats], lower is better)")
+    else:
+        lines.append(f"held-out: none ({no_heldout or 'no held-out split given'}): judge by AIC and BIC, with the "
+                     "caution below")
     worst = max(r["residual_lag1_autocorrelation"] for r in rows)
     if worst > AUTOCORRELATED:
         lines.append(f"residual lag-1 autocorrelation up to {worst:.2f}: the samples are not independent, so AIC and "

@@ -13,7 +13,7 @@ from ..structure import Structure, free_structure
 from .optimize import FitResult, fit
 from .uncertainty import LEVEL, Samples, Uncertainty, laplace, samples_from_traces
 
-__all__ = ["TraceFit", "fit_traces"]
+__all__ = ["TraceFit", "fit_traces", "trace_references"]
 
 
 @dataclass
@@ -23,6 +23,22 @@ class TraceFit:
     result: FitResult
     uncertainty: Uncertainty
     samples: Samples  #: the raw samples of the likelihood (for the posterior sampler)
+
+
+def trace_references(traces: Mapping, *, conditions: Sequence[str], channels: Sequence[str], protocol,
+                     weights: Mapping[str, float] | None = None, source: str = "<memory>") -> dict[str, Reference]:
+    """{condition: Reference} of ``channels`` of ``traces`` (weighted by ``weights``); one line naming
+    ``source`` where a condition or a channel has no trace."""
+    refs = {}
+    for c in conditions:
+        if c not in traces:
+            raise InputError(f"{source}: no traces for condition {c!r} (has {', '.join(traces)})")
+        missing = [ch for ch in channels if ch not in traces[c]]
+        if missing:
+            raise InputError(f"{source}: {c} has no {missing[0]} trace (has {', '.join(traces[c])}); choose other channels")
+        refs[c] = reference_from_traces(c, {ch: traces[c][ch] for ch in channels}, protocol, weights=weights,
+                                        source=source)
+    return refs
 
 
 def fit_traces(model, traces: Mapping, *, conditions: Sequence[str], channels: Sequence[str], free: Sequence[str],
@@ -35,15 +51,8 @@ def fit_traces(model, traces: Mapping, *, conditions: Sequence[str], channels: S
     one noise SD per condition and channel). ``weights`` weigh the channels in the CORA fit; the
     likelihood weighs each sample by its segment's estimated noise instead. One-line errors name
     ``source`` where a condition or a channel has no trace."""
-    refs = {}
-    for c in conditions:
-        if c not in traces:
-            raise InputError(f"{source}: no traces for condition {c!r} (has {', '.join(traces)})")
-        missing = [ch for ch in channels if ch not in traces[c]]
-        if missing:
-            raise InputError(f"{source}: {c} has no {missing[0]} trace (has {', '.join(traces[c])}); choose other channels")
-        refs[c] = reference_from_traces(c, {ch: traces[c][ch] for ch in channels}, protocol, weights=weights,
-                                        source=source)
+    refs = trace_references(traces, conditions=conditions, channels=channels, protocol=protocol, weights=weights,
+                            source=source)
     structure = free_structure(model, conditions, free)
     result = fit(refs, structure, subject=subject, protocol=protocol, starts=starts, seed=seed, max_steps=max_steps,
                  learning_rate=learning_rate, progress=progress)
