@@ -70,7 +70,7 @@ def fit_references(fit: dict, fit_path, protocol, *, data=None) -> FitData:
     references with the fit's objective) or test traces of named channels (the tidy traces CSV or a
     WebPlotDigitizer export, references with the fit's channel weights). One line where they cannot
     be read or lack a condition or channel the fit used."""
-    from .reference import reference_from_traces, references_from_responses
+    from .reference import references_from_responses, references_from_traces
 
     d = fit["data"]
     reader = d.get("reader") or {"format": "csv"}
@@ -106,14 +106,9 @@ def fit_references(fit: dict, fit_path, protocol, *, data=None) -> FitData:
         else:
             tr = read_body_traces(p)
         weights = fit.get("channels") or {}
-        refs, traces = {}, {}
-        for c in conds:
-            missing = [ch for ch in weights if ch not in tr.get(c, {})]
-            if c not in tr or missing:
-                raise InputError(f"{p}: no {missing[0] if c in tr else 'traces'} for condition {c!r}, which the fit used")
-            refs[c] = reference_from_traces(c, {ch: tr[c][ch] for ch in weights}, protocol, weights=weights,
-                                            source=str(p))
-            traces[c] = [(ch, *tr[c][ch]) for ch in weights]
+        refs = references_from_traces(tr, conditions=conds, channels=list(weights), protocol=protocol, weights=weights,
+                                      source=str(p))
+        traces = {c: [(ch, *tr[c][ch]) for ch in weights] for c in conds}
         n = sum(len(v) for v in traces.values())
         return FitData(p, refs, traces, f"{n} traces (one per condition and channel)")
     raise InputError(f"--fit {fit_path}: data.reader format {fmt!r} is not one jaxelbow reads")

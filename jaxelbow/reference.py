@@ -36,6 +36,7 @@ from .metrics import CoraOptions, CoraRating, Corridor, cora_batch, soft_cora_ra
 from .metrics.surrogate import SoftCoraOptions
 
 __all__ = ["MODES", "ChannelReference", "Reference", "score", "iso_score", "reference_from_trace", "reference_from_traces",
+           "references_from_traces",
            "references_from_responses",
            "references_from_corridors", "load_references", "read_corridor_source"]
 
@@ -365,14 +366,37 @@ def reference_from_trace(condition: str, time, values, protocol, *, channel: str
                                  interval=interval, source=source)
 
 
+def references_from_traces(traces: Mapping, *, conditions: Sequence[str], channels: Sequence[str], protocol,
+                           weights: Mapping[str, float] | None = None, source: str = "<memory>") -> dict[str, Reference]:
+    """{condition: Reference} of ``channels`` of test traces ``{condition: {channel: (time, value)}}``
+    (weighted by ``weights``; a :class:`jaxelbow.testdata.TestTraces` with published SDs gives
+    corridor-mode references); one line naming ``source`` where a condition or a channel has no trace."""
+    from .testdata import trace_sd
+
+    refs = {}
+    for c in conditions:
+        if c not in traces:
+            raise InputError(f"{source}: no traces for condition {c!r} (has {', '.join(traces)})")
+        missing = [ch for ch in channels if ch not in traces[c]]
+        if missing:
+            raise InputError(f"{source}: {c} has no {missing[0]} trace (has {', '.join(traces[c])}); choose other channels")
+        sd = {ch: trace_sd(traces, c, ch) for ch in channels if trace_sd(traces, c, ch) is not None}
+        refs[c] = reference_from_traces(c, {ch: traces[c][ch] for ch in channels}, protocol, weights=weights,
+                                        source=source, sd=sd)
+    return refs
+
+
 def reference_from_traces(condition: str, traces: Mapping, protocol, *, weights: Mapping[str, float] | None = None,
                           cora_options: CoraOptions = CoraOptions(), interval: tuple[float, float] | None = None,
-                          source: str = "<memory>") -> Reference:
-    """A reference of one test trace per channel (mode "mean"): ``traces`` = {channel: (time [s],
-    values [SI])}, weighted by ``weights`` (default equal), on the protocol's output samples inside
-    every trace's time range (and ``interval``)."""
+                          source: str = "<memory>", sd: Mapping[str, np.ndarray] | None = None) -> Reference:
+    """A reference of one test trace per channel: ``traces`` = {channel: (time [s], values [SI])},
+    weighted by ``weights`` (default equal), on the protocol's output samples inside every trace's
+    time range (and ``interval``). Mode "mean"; where ``sd`` = {channel: (n,) SD} gives every channel
+    a published SD (mean ± SD corridors), mode "corridors" with the inner corridor at ±1 SD and the
+    outer at ±2 SD (the elbow's convention, the paper's Fig. 3)."""
     if not traces:
         raise InputError(f"reference {source}: no channels")
+    sd = dict(sd or {})
     clean = {}
     for name, (time, values) in traces.items():
         t = np.asarray(time, float)
@@ -381,9 +405,27 @@ def reference_from_traces(condition: str, traces: Mapping, protocol, *, weights:
             raise InputError(f"reference {source} ({name}): time and values must be 1-D of equal length with time increasing")
         if not np.isfinite(y).all():
             raise InputError(f"reference {source} ({name}): the test trace has non-finite values")
+        if name in sd:
+            s = np.asarray(sd[name], float)
+            if s.shape != y.shape or not np.all(np.isfinite(s)) or np.any(s <= 0):
+                raise InputError(f"reference {source} ({name}): the SD must be finite and > 0 at every sample")
         clean[name] = (t, y)
+    unknown = [k for k in sd if k not in clean]
+    if unknown:
+        raise InputError(f"reference {source}: an SD for {unknown[0]!r}, which has no trace")
+    if sd and len(sd) != len(clean):
+        raise InputError(f"reference {source}: {', '.join(k for k in clean if k not in sd)} without an SD; give every "
+                         "channel of a condition a mean ± SD corridor, or none")
     i0, i1 = _window([(float(t[0]), float(t[-1])) for t, _ in clean.values()], protocol, interval, source)
     grid = _t0(protocol) + np.arange(i0, i1) * protocol.output_dt
     w = _weights(list(clean), weights)
-    chans = tuple(ChannelReference(name, w[name], _on_grid(grid, t, y)) for name, (t, y) in clean.items())
-    return Reference(condition, i0, i1, protocol.output_dt, chans, "mean", cora_options, None, source, _t0(protocol))
+    chans = []
+    for name, (t, y) in clean.items():
+        mean = _on_grid(grid, t, y)
+        corridor = None
+        if name in sd:
+            s = _on_grid(grid, t, sd[name])
+            corridor = Corridor(grid, mean, mean - s, mean + s, mean - 2 * s, mean + 2 * s, s)
+        chans.append(ChannelReference(name, w[name], mean, corridor))
+    return Reference(condition, i0, i1, protocol.output_dt, tuple(chans), "corridors" if sd else "mean", cora_options,
+                     None, source, _t0(protocol))

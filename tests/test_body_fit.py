@@ -68,6 +68,36 @@ def test_traces_round_trip_and_units(tmp_path):
     assert ref.i0 == 0 and ref.i1 == 101 and np.isclose(ref.channel("head_x").mean[-1], 0.05)
 
 
+def test_mean_sd_corridor_traces_round_trip_and_rate_in_corridor_mode(tmp_path):
+    """A published mean ± SD corridor (the optional sd column, mm here): read in SI, written back with
+    its SD, and its reference is in CORA's corridor mode with ±1 / ±2 SD corridors."""
+    from jaxelbow.reference import references_from_traces
+    from jaxelbow.testdata import TestTraces
+
+    path = tmp_path / "corr.csv"
+    path.write_text("condition,channel,unit,time_s,value,sd\n" + "".join(
+        f"relaxed_unaware,head_x,mm,{t:.2f},{100 * t:.3f},{5 + 10 * t:.3f}\n" for t in np.linspace(0, 0.5, 11))
+        + "relaxed_unaware,head_pitch,deg,0,0,\nrelaxed_unaware,head_pitch,deg,0.5,10,\n")
+    tr = read_body_traces(path)
+    assert isinstance(tr, TestTraces) and set(tr.sd["relaxed_unaware"]) == {"head_x"}  # head_pitch: no SD
+    np.testing.assert_allclose(tr.sd["relaxed_unaware"]["head_x"][[0, -1]], [0.005, 0.010])
+    write_body_traces(tmp_path / "back.csv", tr)
+    back = read_body_traces(tmp_path / "back.csv")
+    np.testing.assert_allclose(back.sd["relaxed_unaware"]["head_x"], tr.sd["relaxed_unaware"]["head_x"], rtol=1e-7)
+    protocol = BodyProtocol()
+    ref = references_from_traces(tr, conditions=["relaxed_unaware"], channels=["head_x"], protocol=protocol)["relaxed_unaware"]
+    ch = ref.channel("head_x")
+    assert ref.mode == "corridors" and np.allclose(ch.corridor.outer_upper - ch.mean, 2 * ch.corridor.sd)
+    assert np.isclose(ch.corridor.inner_lower[-1], 0.05 - 0.010)
+    with pytest.raises(InputError, match="head_pitch without an SD"):
+        references_from_traces(tr, conditions=["relaxed_unaware"], channels=["head_x", "head_pitch"], protocol=protocol)
+    for text, msg in (("0.1,5,-1", "sd='-1' must be > 0"), ("0.1,5,", "an sd on some rows and not on others")):
+        (tmp_path / "bad.csv").write_text("condition,channel,unit,time_s,value,sd\nrelaxed_unaware,head_x,mm,0,0,1\n"
+                                          f"relaxed_unaware,head_x,mm,{text}\n")
+        with pytest.raises(InputError, match=msg):
+            read_body_traces(tmp_path / "bad.csv")
+
+
 @pytest.mark.parametrize("text, match", [
     ("condition,channel,time_s,value\n", "missing column(s) unit"),
     ("condition,channel,unit,time_s,value\nrelaxed_unaware,neck_x,m,0,0\n", "unknown channel 'neck_x'"),

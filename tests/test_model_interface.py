@@ -270,3 +270,38 @@ def test_model_selection_of_a_third_model_without_a_held_out_trial():
     assert "held-out: none (one trace per condition)" in text and text.splitlines()[1].split()[-1] == "-"
     with pytest.raises(InputError, match="frees kp; it takes no other --free"):
         make_structure(KNEE, "gain", ("unaware",), ("kp", "delay"))
+
+
+def test_a_mean_sd_corridor_weighs_each_sample_by_its_sd():
+    """SYNTHETIC knee 'corridor': the model's response plus noise whose SD grows tenfold along the
+    trace, given as the published SD. The likelihood divides each residual by its SD, so the noise
+    factor comes out near 1 (a constant-noise likelihood would call it one number in SI), the
+    reference rates in corridor mode, and the interval covers the generating gain."""
+    from jaxelbow.fit.optimize import FitResult
+    from jaxelbow.fit.uncertainty import laplace, samples_from_traces
+    from jaxelbow.reference import references_from_traces
+    from jaxelbow.testdata import TestTraces
+
+    protocol = KNEE.default_protocol
+    truth = KNEE.preset("unaware")._replace(kp=60.0, delay=0.03)
+    t = np.asarray(KNEE.output_times(protocol))
+    y = np.asarray(KNEE.simulate_channels(truth, protocol=protocol)["ankle_x"])
+    ts = t[::8]
+    sd = np.linspace(1e-4, 1e-3, ts.size)
+    ys = np.interp(ts, t, y) + np.random.default_rng(2).normal(0.0, 1.0, ts.size) * sd
+    traces = TestTraces({"unaware": {"ankle_x": (ts, ys)}}, sd={"unaware": {"ankle_x": sd}})
+    refs = references_from_traces(traces, conditions=["unaware"], channels=["ankle_x"], protocol=protocol)
+    assert refs["unaware"].mode == "corridors"
+    samples = samples_from_traces(traces, refs)
+    assert set(samples.scale) == {"unaware/ankle_x"}
+    st = free_structure(KNEE, ("unaware",), ("kp", "delay"))
+    result = FitResult(st, st.values({"kp[unaware]": 63.0, "delay[unaware]": 0.032}), {}, {}, "corridors", 1, 0, 0,
+                       0.0, 0, bounds={q.name: q.bounds for q in st.free_quantities})
+    u = laplace(result, samples, protocol=protocol, profile_points=0)
+    assert u.map_converged and set(u.relative_noise) == {"unaware/ankle_x"}
+    assert 0.7 < u.noise_sd["unaware/ankle_x"] < 1.3  # a factor on the published SD
+    lo, hi = u.intervals["kp[unaware]"]
+    assert lo <= 60.0 <= hi
+    assert u.to_dict()["noise_relative_to_published_sd"] == ["unaware/ankle_x"]
+    assert u.log_likelihood() == pytest.approx(-sum(0.5 * np.log(2 * np.pi * (u.noise_sd["unaware/ankle_x"] * sd) ** 2))
+                                               - ts[ts <= refs["unaware"].time[-1] + 1e-12].size / 2, rel=1e-6)

@@ -8,6 +8,9 @@ File format (``read_body_traces`` / ``write_body_traces``; docs/formats.md)::
     relaxed_unaware,head_pitch,rad,0.000,0.0
     ...
 
+An optional column ``sd`` (in the row's unit, > 0) makes the trace a published mean ± SD corridor
+(:class:`jaxelbow.testdata.TestTraces`): a trace has it on every row or on none.
+
 One trace per (condition, channel), time strictly increasing, the value in the channel's SI unit
 (``unit`` must be the one of :data:`CHANNEL_UNITS`: m for displacements, rad for angles, N for the
 belt force; mm and deg are accepted and converted). Channels are those of
@@ -30,6 +33,7 @@ import numpy as np
 
 from .._io import check_trace, finite_number, read_csv_table
 from ..errors import InputError
+from ..testdata import TestTraces, trace_sd
 from ..wpd import read_wpd_datasets
 
 __all__ = ["CHANNEL_UNITS", "read_body_traces", "write_body_traces", "synthetic_body_traces", "COLUMNS",
@@ -50,8 +54,10 @@ def read_body_traces(path) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]
     if not path.is_file():
         raise InputError(f"body test data not found: {path}")
     header, rows = read_csv_table(path, COLUMNS, empty=f"empty (need the header {','.join(COLUMNS)})")
-    idx = {c: header.index(c) for c in COLUMNS}
+    cols = COLUMNS + (("sd",) if "sd" in header else ())
+    idx = {c: header.index(c) for c in cols}
     raw: dict = {}
+    sds: dict = {}
     for lineno, cells in rows:
         get = {c: (cells[i].strip() if i < len(cells) else "") for c, i in idx.items()}
         ch = get["channel"]
@@ -68,7 +74,17 @@ def read_body_traces(path) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]
             raise InputError(f"{path}:{lineno}: time_s={vals[0]!r} is not after {rows[-1][0]!r} for "
                              f"{get['condition']} {ch}; one trace per condition and channel, time increasing")
         rows.append((vals[0], vals[1] * _TO_SI[si][get["unit"]]))
+        if "sd" in idx:
+            have = sds.setdefault(get["condition"], {}).setdefault(ch, [])
+            if get["sd"] == "":
+                have.append(None)
+            else:
+                sd = finite_number(f"{path}:{lineno}", "sd", get["sd"])
+                if sd <= 0:
+                    raise InputError(f"{path}:{lineno}: sd={get['sd']!r} must be > 0")
+                have.append(sd * _TO_SI[si][get["unit"]])
     out = {}
+    sd_out: dict = {}
     for cond, chans in raw.items():
         out[cond] = {}
         for ch, rows in chans.items():
@@ -76,9 +92,15 @@ def read_body_traces(path) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]
                 raise InputError(f"{path}: {cond} {ch} has {len(rows)} sample(s); a trace needs at least 2")
             a = np.asarray(rows, float)
             out[cond][ch] = (a[:, 0], a[:, 1])
+            given = sds.get(cond, {}).get(ch, [])
+            if any(v is not None for v in given):
+                if any(v is None for v in given):
+                    raise InputError(f"{path}: {cond} {ch} has an sd on some rows and not on others; give it on every "
+                                     "row of a trace or on none")
+                sd_out.setdefault(cond, {})[ch] = np.asarray(given, float)
     if not out:
         raise InputError(f"{path}: no data rows")
-    return out
+    return TestTraces(out, sd_out)
 
 
 #: The columns of a WebPlotDigitizer mapping for body traces (:func:`read_body_webplotdigitizer`).
@@ -129,18 +151,22 @@ def read_body_webplotdigitizer(path, mapping_csv) -> dict[str, dict[str, tuple[n
 
 
 def write_body_traces(path, traces, *, comment: str = "") -> None:
-    """Write ``{condition: {channel: (time, value)}}`` (SI) in the tidy format, atomically."""
+    """Write ``{condition: {channel: (time, value)}}`` (SI) in the tidy format, atomically (with the
+    ``sd`` column where :class:`~jaxelbow.testdata.TestTraces` carry published SDs)."""
     from .._io import atomic_write
 
+    with_sd = isinstance(traces, TestTraces) and bool(traces.sd)
     with atomic_write(path, newline="") as fh:
         for line in comment.splitlines():
             fh.write(f"# {line}\n")
         w = csv.writer(fh, lineterminator="\n")
-        w.writerow(COLUMNS)
+        w.writerow(COLUMNS + (("sd",) if with_sd else ()))
         for cond, chans in traces.items():
             for ch, (t, y) in chans.items():
-                for ti, yi in zip(np.asarray(t, float), np.asarray(y, float)):
-                    w.writerow([cond, ch, CHANNEL_UNITS[ch], f"{ti:.6g}", f"{yi:.8g}"])
+                sd = trace_sd(traces, cond, ch)
+                for i, (ti, yi) in enumerate(zip(np.asarray(t, float), np.asarray(y, float))):
+                    row = [cond, ch, CHANNEL_UNITS[ch], f"{ti:.6g}", f"{yi:.8g}"]
+                    w.writerow(row + ([] if not with_sd else [f"{sd[i]:.8g}" if sd is not None else ""]))
 
 
 #: Noise of the synthetic traces (choice): 1 mm on displacements (video digitisation), 0.5 deg on angles, 10 N.

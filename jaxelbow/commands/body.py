@@ -132,7 +132,7 @@ def run_select(args) -> int:
     from ..body.data import SYNTHETIC_TRUTH, write_body_traces
     from ..fit.report import file_sha256, provenance, write_json
     from ..fit.selection import compare, format_selection
-    from ..fit.traces import trace_references
+    from ..reference import references_from_traces as trace_references
     from ..fit.uncertainty import samples_from_traces
     from .select import write_selection_csv
 
@@ -368,7 +368,8 @@ def run_fit(args) -> int:
     fields = tuple(dict.fromkeys(q.param for q in free_q))
     print(format_table(result, sensitivity=sens, identifiability=ident, uncertainty=unc, generating=truth_values,
                        columns=fields))
-    print(f"noise SD per condition and channel (SI): {', '.join(f'{k} {v:.3g}' for k, v in unc.noise_sd.items())}")
+    print("noise SD per condition and channel (SI; x SD: a factor on the published SD): "
+          + ", ".join(f"{k} {v:.3g}" + (" x SD" if k in unc.relative_noise else "") for k, v in unc.noise_sd.items()))
     if truth is not None:
         print("the scores above are against SYNTHETIC data made by this model: not comparable with scores against people")
     print(f"{result.steps} steps ({result.stopped}), {payload['run_time_s']:.1f} s; wrote {out_dir / 'fit.json'}, "

@@ -87,11 +87,6 @@ def compare_responses(responses, model, candidates: Sequence[str] = CANDIDATES, 
                    **kw)
 
 
-def _loglik(u) -> float:
-    """The Gaussian log-likelihood at the MAP with each segment's noise SD at its estimate."""
-    return -sum(u.n_samples[k] / 2 * (math.log(2 * math.pi * u.noise_sd[k] ** 2) + 1) for k in u.noise_sd)
-
-
 def compare(refs: Mapping, samples: Samples, model, candidates: Sequence[str], *, heldout: HeldOut | None = None,
             subject=None, protocol=None, starts: int = 32, max_steps: int = 300, seed: int = 0,
             learning_rate: float = 0.1, progress: bool = True, report=None) -> list[dict]:
@@ -119,7 +114,7 @@ def compare(refs: Mapping, samples: Samples, model, candidates: Sequence[str], *
         u = laplace(r, samples, subject=subject, protocol=protocol, profile_points=0)
         n = sum(u.n_samples.values())
         k = len(st.free) + len(u.noise_sd)
-        loglik = _loglik(u)
+        loglik = u.log_likelihood()
         row = {
             "structure": name, "free": len(st.free), "parameters": k, "samples": n,
             "cora": float(np.mean([r.scores[c]["cora"].total for c in conds])),
@@ -185,7 +180,7 @@ def format_selection(rows: list[dict], *, synthetic: bool = False, no_heldout: s
     worst = max(r["residual_lag1_autocorrelation"] for r in rows)
     if worst > AUTOCORRELATED:
         lines.append(f"residual lag-1 autocorrelation up to {worst:.2f}: the samples are not independent, so AIC and "
-                     "BIC favour extra parameters; read the held-out columns first")
+                     "BIC favour extra parameters" + ("; read the held-out columns first" if what else ""))
     unconverged = [r["structure"] for r in rows if not all(r["converged"].values())]
     if unconverged:
         lines.append("a CORA fit or MAP search did not converge (read as unconverged): " + ", ".join(unconverged))

@@ -7,8 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
-from ..errors import InputError
-from ..reference import Reference, reference_from_traces
+from ..reference import Reference, references_from_traces as trace_references
 from ..structure import Structure, free_structure
 from .optimize import FitResult, fit
 from .uncertainty import LEVEL, Samples, Uncertainty, laplace, samples_from_traces
@@ -23,22 +22,6 @@ class TraceFit:
     result: FitResult
     uncertainty: Uncertainty
     samples: Samples  #: the raw samples of the likelihood (for the posterior sampler)
-
-
-def trace_references(traces: Mapping, *, conditions: Sequence[str], channels: Sequence[str], protocol,
-                     weights: Mapping[str, float] | None = None, source: str = "<memory>") -> dict[str, Reference]:
-    """{condition: Reference} of ``channels`` of ``traces`` (weighted by ``weights``); one line naming
-    ``source`` where a condition or a channel has no trace."""
-    refs = {}
-    for c in conditions:
-        if c not in traces:
-            raise InputError(f"{source}: no traces for condition {c!r} (has {', '.join(traces)})")
-        missing = [ch for ch in channels if ch not in traces[c]]
-        if missing:
-            raise InputError(f"{source}: {c} has no {missing[0]} trace (has {', '.join(traces[c])}); choose other channels")
-        refs[c] = reference_from_traces(c, {ch: traces[c][ch] for ch in channels}, protocol, weights=weights,
-                                        source=source)
-    return refs
 
 
 def fit_traces(model, traces: Mapping, *, conditions: Sequence[str], channels: Sequence[str], free: Sequence[str],

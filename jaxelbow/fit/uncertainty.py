@@ -77,6 +77,9 @@ class Samples:
     data: Mapping[str, tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
     source: str = "<memory>"
     conditions: Mapping[str, str] = field(default_factory=dict)
+    #: per-sample relative noise of a segment (a published SD): its residuals are divided by it, so the
+    #: segment's noise SD is estimated as a multiple of this curve (a segment absent here: constant)
+    scale: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def condition_of(self, key: str) -> str:
         return self.conditions.get(key, key)
@@ -113,8 +116,13 @@ def samples_from_responses(responses, references: Mapping, *, channel: str = "ha
 def samples_from_traces(traces: Mapping, references: Mapping, *, source: str = "<memory>") -> Samples:
     """The samples of test traces ``{condition: {channel: (time [s], value [SI])}}`` (the whole
     body's test data: one trace per channel, one subject) inside each reference's scoring window,
-    for the reference's channels: one segment per condition and channel (``"condition/channel"``)."""
-    out, conds = {}, {}
+    for the reference's channels: one segment per condition and channel (``"condition/channel"``).
+    A trace with a published SD (:class:`jaxelbow.testdata.TestTraces`) weighs each sample by it:
+    the likelihood is y_i ~ N(f(t_i), (σ·SD_i)²) with σ estimated per segment (σ near 1 where the
+    model is as far from the mean as the SD says)."""
+    from ..testdata import trace_sd
+
+    out, conds, scale = {}, {}, {}
     for c, ref in references.items():
         t0, t1 = float(ref.time[0]), float(ref.time[-1])
         if c not in traces:
@@ -131,7 +139,10 @@ def samples_from_traces(traces: Mapping, references: Mapping, *, source: str = "
             key = f"{c}/{ch}"
             out[key] = (ch, t[keep], y[keep], np.full(n, j), np.zeros(n, int))
             conds[key] = c
-    return Samples(out, source, conds)
+            sd = trace_sd(traces, c, ch)
+            if sd is not None:
+                scale[key] = np.asarray(sd, float)[keep]
+    return Samples(out, source, conds, scale)
 
 
 @dataclass
@@ -144,7 +155,9 @@ class Uncertainty:
     correlated: list[dict]  # {"a", "b", "correlation"}
     combinations: dict[str, dict]  # "a+b" -> {"value", "interval", "unit"}
     profiles: dict[str, dict]  # name -> {"grid", "delta_2nll", "interval", "open"}
-    noise_sd: dict[str, float]  # per segment (Samples: the condition, or "condition/channel") [SI of the channel]
+    #: per segment (Samples: the condition, or "condition/channel") [SI of the channel]; for a segment
+    #: weighed by a published SD (``relative_noise``) the factor σ on that SD [-]
+    noise_sd: dict[str, float]
     n_samples: dict[str, int]
     residual_lag1_autocorrelation: dict[str, float]
     map_iterations: int
@@ -156,6 +169,14 @@ class Uncertainty:
     u_map: np.ndarray | None = field(default=None, repr=False)
     covariance: np.ndarray | None = field(default=None, repr=False)
     warnings: list[str] = field(default_factory=list)
+    #: segment -> Σ log SD_i of a segment weighed by a published SD (its noise_sd is then a factor on
+    #: the SD); the log-likelihood of the data in SI adds −this
+    relative_noise: dict[str, float] = field(default_factory=dict)
+
+    def log_likelihood(self) -> float:
+        """The Gaussian log-likelihood of the samples at the MAP, each segment's noise at its estimate."""
+        return -sum(self.n_samples[k] / 2 * (math.log(2 * math.pi * self.noise_sd[k] ** 2) + 1)
+                    + self.relative_noise.get(k, 0.0) for k in self.noise_sd)
 
     @property
     def max_lag1(self) -> float:
@@ -179,6 +200,7 @@ class Uncertainty:
             "combinations": {k: {**v, "interval": list(v["interval"])} for k, v in self.combinations.items()},
             "profiles": self.profiles,
             "noise_sd": self.noise_sd,
+            "noise_relative_to_published_sd": sorted(self.relative_noise),
             "n_samples": self.n_samples,
             "residual_lag1_autocorrelation": {k: (v if math.isfinite(v) else None)
                                               for k, v in self.residual_lag1_autocorrelation.items()},
@@ -223,7 +245,7 @@ class _Problem:
         #: the segments (one noise SD each) in order: keys, their (condition index, channel), sample ranges
         self.keys = [k for c in self.conds for k in samples.keys_of(c)]
         where = [(self.conds.index(samples.condition_of(k)), samples.data[k][0]) for k in self.keys]
-        self.segments, ts, ys, subj = [], [], [], []
+        self.segments, ts, ys, subj, scales = [], [], [], [], []
         start = 0
         for k in self.keys:
             _, t, y, _, s = samples.data[k]
@@ -232,18 +254,22 @@ class _Problem:
             ts.append(t)
             ys.append(y)
             subj.append(s)
+            scales.append(np.asarray(samples.scale[k], float) if k in samples.scale else np.ones(t.size))
         self.subject_of = np.concatenate(subj)
         self.weights = np.ones(start)
         grid = np.asarray(st.model.output_times(protocol), float)  # the record's own times (a body record may start before 0)
         seg, free, bounds, model = self.segments, self.free, self.bounds, st.model
         t_all, y_all = np.concatenate(ts), np.concatenate(ys)
+        #: each sample's relative noise (1, or a published SD): residuals are in its units
+        self.scale = np.concatenate(scales)
+        inv_scale = jnp.asarray(1.0 / self.scale)
 
         def residual(u):
             vals = dict(fixed, **{k: to_bounded(u[..., i], *bounds[i]) for i, k in enumerate(free)})
             y = model.simulate_channels(st.params(vals), subject, protocol)
             parts = [jnp.interp(jnp.asarray(t_all[a:b]), jnp.asarray(grid), y[ch][..., j, :])
                      for (j, ch), (a, b) in zip(where, seg)]
-            return jnp.concatenate(parts, axis=-1) - jnp.asarray(y_all)
+            return (jnp.concatenate(parts, axis=-1) - jnp.asarray(y_all)) * inv_scale
 
         self.residual = jax.jit(residual)
         self.res_jac = jax.jit(lambda u: (residual(u), jax.jacfwd(residual)(u)))
@@ -419,7 +445,9 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
         correlated=pairs, combinations=combos, profiles=profiles, noise_sd=noise_sd,
         n_samples={k: int(b - a) for k, (a, b) in zip(prob.keys, prob.segments)},
         residual_lag1_autocorrelation=lag1, map_iterations=iters, map_converged=converged,
-        log_posterior_gain=float(F0 - F), bootstrap=boot, warnings=warns, u_map=u, covariance=cov)
+        log_posterior_gain=float(F0 - F), bootstrap=boot, warnings=warns, u_map=u, covariance=cov,
+        relative_noise={k: float(np.sum(np.log(prob.scale[a:b]))) for k, (a, b) in zip(prob.keys, prob.segments)
+                        if k in samples.scale})
 
 
 def _bootstrap(prob: _Problem, u_map, n, seed, level, value):
@@ -515,6 +543,6 @@ def predictive_nll(result: FitResult, values: Mapping[str, float], samples: Samp
         r = np.asarray(prob.residual(jnp.asarray(u)))
     out = {}
     for k, (a, b) in zip(prob.keys, prob.segments):
-        s2 = float(noise_sd[k]) ** 2
-        out[k] = float(np.mean(0.5 * math.log(2 * math.pi * s2) + r[a:b] ** 2 / (2 * s2)))
+        s2 = float(noise_sd[k]) ** 2  # r is in units of each sample's relative noise (prob.scale)
+        out[k] = float(np.mean(0.5 * math.log(2 * math.pi * s2) + np.log(prob.scale[a:b]) + r[a:b] ** 2 / (2 * s2)))
     return out
