@@ -76,15 +76,16 @@ LENGTH_UNITS: Mapping[str, float] = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 TrialKey = tuple[int, str, int]  # (subject, condition, trial)
 
 
-def trial_key(key, where: str) -> TrialKey:
-    """``key`` as a checked (subject, condition, trial) triple; ``where`` prefixes the error."""
+def trial_key(key, where: str, conditions=CONDITIONS) -> TrialKey:
+    """``key`` as a checked (subject, condition, trial) triple (condition one of ``conditions``, the
+    elbow's by default); ``where`` prefixes the error."""
     try:
         subject, condition, trial = key
         subject, trial = int(subject), int(trial)
     except (TypeError, ValueError):
         raise InputError(f"{where} {key!r} must be (subject, condition, trial)") from None
-    if condition not in CONDITIONS:
-        raise InputError(f"{where} {key!r}: unknown condition {condition!r}; valid: {', '.join(CONDITIONS)}")
+    if condition not in conditions:
+        raise InputError(f"{where} {key!r}: unknown condition {condition!r}; valid: {', '.join(conditions)}")
     return subject, str(condition), trial
 
 

@@ -39,7 +39,7 @@ from .errors import InputError
 
 __all__ = [
     "UNITS", "KEY_WIDTH", "WRITER_LAB", "Channel", "Test", "read_test", "find_tests", "is_isomme", "read_mapping", "check_replaceable",
-    "responses_from_isomme", "write_test", "channel_code",
+    "responses_from_isomme", "write_test", "channel_code", "traces_from_isomme", "BODY_ISO_CHANNELS",
 ]
 
 KEY_WIDTH = 28  # "Name of the channel" padded with blanks to 28 characters, then ':'
@@ -260,10 +260,13 @@ def find_tests(folder, *, quiet: bool = False) -> list[Path]:
     return tests
 
 
-def read_mapping(path) -> dict[str, tuple[int, str, int]]:
-    """``{test name: (subject, condition, trial)}`` from a ``test,subject,condition,trial`` CSV."""
+def read_mapping(path, conditions=None) -> dict[str, tuple[int, str, int]]:
+    """``{test name: (subject, condition, trial)}`` from a ``test,subject,condition,trial`` CSV (the
+    conditions one of ``conditions``, default the elbow's)."""
     from ._io import read_csv_table
-    from .dataset import trial_key
+    from .dataset import CONDITIONS, trial_key
+
+    conditions = CONDITIONS if conditions is None else tuple(conditions)
 
     if not Path(path).is_file():
         raise InputError(f"{path}: mapping file not found")
@@ -285,7 +288,7 @@ def read_mapping(path) -> dict[str, tuple[int, str, int]]:
         except ValueError:
             raise InputError(f"{where}: subject and trial must be integers, got {cell['subject']!r}, "
                              f"{cell['trial']!r}") from None
-        key = trial_key((subject, cell["condition"], trial), where)
+        key = trial_key((subject, cell["condition"], trial), where, conditions)
         if name in out:
             raise InputError(f"{where}: test {name!r} mapped twice")
         if key in seen:
@@ -361,6 +364,114 @@ def responses_from_isomme(folder, *, mapping=None, channel: str | None = None, t
 
 
 # --- writing -------------------------------------------------------------------------------------
+
+#: How a whole-body channel is found in an ISO-MME test: (main location, physical dimension,
+#: direction, sign). The sign turns the J211 quantity into the channel: head and thorax pitch are
+#: forward flexion, minus the rotation about J211 y (right-handed, y to the right). These are the
+#: codes `jaxelbow body simulate --isomme` writes (:func:`body_channels`).
+BODY_ISO_CHANNELS: Mapping[str, tuple[str, str, str, float]] = {
+    "head_x": ("HEAD", "DS", "X", 1.0), "head_y": ("HEAD", "DS", "Y", 1.0),
+    "t1_x": ("THSP", "DS", "X", 1.0), "t1_y": ("THSP", "DS", "Y", 1.0),
+    "chest_x": ("CHST", "DS", "X", 1.0), "pelvis_x": ("PELV", "DS", "X", 1.0),
+    "head_pitch": ("HEAD", "AN", "Y", -1.0), "torso_pitch": ("CHST", "AN", "Y", -1.0),
+    "belt_force": ("SEBE", "FO", "R", 1.0),
+}
+_DIMENSION_SI = {"DS": "m", "AN": "rad", "FO": "N"}
+
+
+def _find_channel(test: Test, name: str, spec, code: str | None) -> Channel:
+    """The channel of ``test`` for body channel ``name``: the given ``code``, else the one channel
+    whose main location, dimension and direction are ``spec``'s (one line where none or several are)."""
+    if code is not None:
+        return _pick(test, code)
+    main, dim, direction = spec[:3]
+    hits = [ch for c, ch in test.channels.items() if len(c) == 16 and c[2:6] == main and c[12:14] == dim
+            and c[14] == direction]
+    if len(hits) != 1:
+        raise InputError(f"{test.path}: test {test.name} has {len(hits)} channels of {main} {dim} {direction} for "
+                         f"{name}" + (f" ({', '.join(h.code for h in hits)})" if hits else "")
+                         + f"; name its code with --channel {name}=CODE")
+    return hits[0]
+
+
+def traces_from_isomme(folder, channels: Sequence[str], *, mapping=None, codes: Mapping[str, str] | None = None,
+                       t0: float = 0.0, cfc: float | None = None, source: str | None = None):
+    """Whole-body test traces (:class:`jaxelbow.testdata.TestTraces`) of ``channels`` from a folder of
+    ISO-MME tests and its ``test,subject,condition,trial`` mapping (default ``folder/mapping.csv``).
+
+    Each channel is found by :data:`BODY_ISO_CHANNELS` (main location, dimension, direction) or by
+    its code in ``codes`` ({channel: 16-character code}, ``--channel name=CODE``), converted to SI,
+    optionally CFC-filtered (``cfc``), its time shifted so that the load's onset is 0 (``t0``: the
+    onset on the channels' time axis). A condition with one test gives that test's traces; with
+    several, the mean ± SD corridor over them (each subject's trials averaged first, then the mean
+    and the SD over subjects; over the trials where there is one subject), on the first test's
+    samples inside the time range every test covers."""
+    from .cfc import cfc_filter
+    from .testdata import TestTraces
+
+    folder = Path(folder)
+    codes = {k: v.strip().upper() for k, v in (codes or {}).items()}
+    for name in list(codes) + list(channels):
+        if name not in BODY_ISO_CHANNELS:
+            raise InputError(f"--channel {name}: not a whole-body channel; valid: {', '.join(BODY_ISO_CHANNELS)}")
+    if not math.isfinite(t0):
+        raise InputError(f"--t0 {t0!r} must be finite")
+    tests = find_tests(folder)
+    map_path = Path(mapping) if mapping is not None else (folder / "mapping.csv")
+    if mapping is None and not map_path.is_file():
+        raise InputError(f"{folder}: no mapping.csv in the folder; give --mapping FILE "
+                         "(columns test,subject,condition,trial)")
+    from .body.controller import BODY_CONDITIONS
+
+    table = read_mapping(map_path, BODY_CONDITIONS)
+    by_cond: dict = {}
+    seen: dict = {}
+    for tdir in tests:
+        test = read_test(tdir)
+        if test.name in seen:
+            raise InputError(f"{tdir}: test {test.name!r} again (also in {seen[test.name]}); the mapping names tests "
+                             "by their .mme file, so each must be unique")
+        seen[test.name] = tdir
+        if test.name not in table:
+            raise InputError(f"{map_path}: test {test.name!r} ({tdir}) is not in the mapping")
+        subject, cond, trial = table[test.name]
+        got = {}
+        for name in channels:
+            spec = BODY_ISO_CHANNELS[name]
+            ch = _find_channel(test, name, spec, codes.get(name))
+            unit, values = ch.si()
+            want = _DIMENSION_SI[spec[1]]
+            if unit != want:
+                raise InputError(f"{ch.path}: channel {ch.code} for {name}: unit {ch.unit!r} is not in {want}")
+            if cfc is not None:
+                values = cfc_filter(values, ch.dt, cfc, where=f"{ch.path}: channel {ch.code}")
+            got[name] = (ch.time - t0, spec[3] * values)
+        by_cond.setdefault(cond, []).append((subject, trial, got))
+    extra = sorted(set(table) - set(seen))
+    if extra:
+        raise InputError(f"{map_path}: test {extra[0]!r} is in the mapping but not in {folder}")
+    traces, sds = {}, {}
+    for cond, runs in by_cond.items():
+        traces[cond] = {}
+        for name in channels:
+            if len(runs) == 1:
+                traces[cond][name] = runs[0][2][name]
+                continue
+            t_ref = runs[0][2][name][0]
+            lo = max(float(r[2][name][0][0]) for r in runs)
+            hi = min(float(r[2][name][0][-1]) for r in runs)
+            t = t_ref[(t_ref >= lo - 1e-12) & (t_ref <= hi + 1e-12)]
+            if t.size < 2:
+                raise InputError(f"{folder}: the tests of {cond} share no time range for {name}")
+            curves: dict = {}
+            for subject, _, got in runs:
+                curves.setdefault(subject, []).append(np.interp(t, *got[name]))
+            per_subject = np.stack([np.mean(v, axis=0) for v in curves.values()])
+            spread = per_subject if per_subject.shape[0] > 1 else np.stack(next(iter(curves.values())))
+            traces[cond][name] = (t, per_subject.mean(axis=0))
+            sds.setdefault(cond, {})[name] = spread.std(axis=0, ddof=1)
+    return TestTraces(traces, sds)
+
 
 def channel_code(main: str, dimension: str, direction: str, *, test_object: str = "0", position: str = "0",
                  fine1: str = "00", fine2: str = "00", fine3: str = "00", filter_class: str = "0") -> str:

@@ -15,7 +15,7 @@ import numpy as np
 from . import dataset, isomme
 from .errors import InputError
 
-__all__ = ["ISOMME_OPTIONS", "load_responses", "refuse_isomme_options", "fit_references", "FitData"]
+__all__ = ["ISOMME_OPTIONS", "load_responses", "refuse_isomme_options", "fit_references", "FitData", "load_traces"]
 
 #: the reading options that apply only to ISO-MME tests, and their command-line names
 ISOMME_OPTIONS = {"mapping": "--mapping", "channel": "--channel", "cfc": "--cfc", "t0": "--t0", "point": "--point"}
@@ -51,6 +51,36 @@ def load_responses(path, what: str = "--data", *, mapping=None, channel=None, cf
     refuse_isomme_options(path, what, mapping=mapping, channel=channel, cfc=cfc, t0=t0, point=point)
     src = dataset.find_responses(path, what)
     return src, dataset.read_responses(src)
+
+
+def load_traces(path, channels, what: str = "--data", *, wpd_mapping=None, mapping=None, codes=None, t0=None,
+                cfc=None) -> tuple:
+    """``(traces, reader)``: whole-body test traces (:class:`jaxelbow.testdata.TestTraces`) from the
+    tidy traces CSV, a WebPlotDigitizer export (``wpd_mapping``) or a folder of ISO-MME tests (then
+    ``mapping``, ``codes`` ({channel: code}), ``t0`` and ``cfc`` apply; several tests of a condition
+    give its mean ± SD corridor), and ``reader``: how they were read (fit.json's ``data.reader``, so a
+    replay reads them the same way). ISO-MME options for other data: one line naming ``what``."""
+    from .body.data import read_body_traces, read_body_webplotdigitizer
+
+    p = Path(path)
+    if p.is_file() and p.suffix.lower() == ".mme":
+        p = p.parent
+    iso = {"--mapping": mapping, "--channel": codes or None, "--t0": t0, "--cfc": cfc}
+    if p.is_dir() and isomme.is_isomme(p):
+        if wpd_mapping is not None:
+            raise InputError(f"--wpd-mapping applies to a WebPlotDigitizer export; {what} {path} is a folder of "
+                             "ISO-MME tests")
+        traces = isomme.traces_from_isomme(p, channels, mapping=mapping, codes=codes, t0=t0 or 0.0, cfc=cfc)
+        reader = {"format": "isomme-traces", "mapping": None if mapping is None else str(Path(mapping).resolve()),
+                  "codes": dict(codes or {}), "t0": t0, "cfc": cfc}
+        return traces, reader
+    given = [k for k, v in iso.items() if v is not None]
+    if given:
+        raise InputError(f"{given[0]} applies to a folder of ISO-MME tests; {what} {path} is not one")
+    if wpd_mapping is not None:
+        return (read_body_webplotdigitizer(p, wpd_mapping),
+                {"format": "wpd", "mapping": str(Path(wpd_mapping).resolve())})
+    return read_body_traces(p), {"format": "body-traces-csv"}
 
 
 @dataclass
@@ -95,20 +125,19 @@ def fit_references(fit: dict, fit_path, protocol, *, data=None) -> FitData:
                       for (s_, c_, tr), (t, y) in responses.items() if c_ == c] for c in conds}
         return FitData(Path(source), refs, traces, f"{len(responses)} trials of subjects "
                        f"{', '.join(map(str, responses.subjects()))}")
-    if fmt in ("body-traces-csv", "wpd"):
-        from .body.data import read_body_traces, read_body_webplotdigitizer
-
-        if fmt == "wpd":
-            mapping = reader.get("mapping")
-            if not mapping or not Path(mapping).is_file():
-                raise InputError(f"--fit {fit_path}: the WebPlotDigitizer mapping {mapping!r} is not found")
-            tr = read_body_webplotdigitizer(p, mapping)
-        else:
-            tr = read_body_traces(p)
+    if fmt in ("body-traces-csv", "wpd", "isomme-traces"):
         weights = fit.get("channels") or {}
+        for key in ("mapping",) if fmt == "wpd" else ():
+            if not reader.get(key) or not Path(reader[key]).is_file():
+                raise InputError(f"--fit {fit_path}: the WebPlotDigitizer mapping {reader.get(key)!r} is not found")
+        tr, _ = load_traces(p, list(weights), "--data", wpd_mapping=reader.get("mapping") if fmt == "wpd" else None,
+                            **({} if fmt != "isomme-traces" else {
+                                "mapping": reader.get("mapping"), "codes": reader.get("codes") or None,
+                                "t0": reader.get("t0"), "cfc": reader.get("cfc")}))
         refs = references_from_traces(tr, conditions=conds, channels=list(weights), protocol=protocol, weights=weights,
                                       source=str(p))
         traces = {c: [(ch, *tr[c][ch]) for ch in weights] for c in conds}
         n = sum(len(v) for v in traces.values())
-        return FitData(p, refs, traces, f"{n} traces (one per condition and channel)")
+        kind = "mean ± SD corridors" if getattr(tr, "sd", None) else "one per condition and channel"
+        return FitData(p, refs, traces, f"{n} traces ({kind})")
     raise InputError(f"--fit {fit_path}: data.reader format {fmt!r} is not one jaxelbow reads")

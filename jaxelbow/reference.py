@@ -407,8 +407,9 @@ def reference_from_traces(condition: str, traces: Mapping, protocol, *, weights:
             raise InputError(f"reference {source} ({name}): the test trace has non-finite values")
         if name in sd:
             s = np.asarray(sd[name], float)
-            if s.shape != y.shape or not np.all(np.isfinite(s)) or np.any(s <= 0):
-                raise InputError(f"reference {source} ({name}): the SD must be finite and > 0 at every sample")
+            if s.shape != y.shape or not np.all(np.isfinite(s)) or np.any(s < 0) or not np.any(s > 0):
+                raise InputError(f"reference {source} ({name}): the SD must be finite and >= 0 at every sample, "
+                                 "and > 0 somewhere")
         clean[name] = (t, y)
     unknown = [k for k in sd if k not in clean]
     if unknown:

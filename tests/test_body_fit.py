@@ -91,7 +91,7 @@ def test_mean_sd_corridor_traces_round_trip_and_rate_in_corridor_mode(tmp_path):
     assert np.isclose(ch.corridor.inner_lower[-1], 0.05 - 0.010)
     with pytest.raises(InputError, match="head_pitch without an SD"):
         references_from_traces(tr, conditions=["relaxed_unaware"], channels=["head_x", "head_pitch"], protocol=protocol)
-    for text, msg in (("0.1,5,-1", "sd='-1' must be > 0"), ("0.1,5,", "an sd on some rows and not on others")):
+    for text, msg in (("0.1,5,-1", "sd='-1' must be >= 0"), ("0.1,5,", "an sd on some rows and not on others")):
         (tmp_path / "bad.csv").write_text("condition,channel,unit,time_s,value,sd\nrelaxed_unaware,head_x,mm,0,0,1\n"
                                           f"relaxed_unaware,head_x,mm,{text}\n")
         with pytest.raises(InputError, match=msg):

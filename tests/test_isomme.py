@@ -244,3 +244,58 @@ def test_body_channels_codes_and_values(tmp_path):
     np.testing.assert_allclose(test.channels["13SEBE000000FOR0"].si()[1], out.belt_force, rtol=1e-8)
     with pytest.raises(InputError, match="occupant 'pilot'"):
         isomme.body_channels(out, "pilot")
+
+
+def test_body_traces_from_a_folder_of_tests(tmp_path):
+    """Whole-body test traces from ISO-MME tests as `body simulate --isomme` writes them: one test of a
+    condition is its trace (SI, head pitch = forward flexion = minus the rotation about J211 y, time
+    from --t0); two subjects of another condition give its mean ± SD corridor; a channel found
+    twice asks for its code, and --channel NAME=CODE picks it."""
+    from types import SimpleNamespace
+
+    from jaxelbow.readers import load_traces
+
+    n = 60
+    t = np.arange(n) * 1e-3 - 0.01
+    rng = np.random.default_rng(3)
+    base = SimpleNamespace(time=t, points=rng.normal(size=(n, 4, 3)) * 0.05, head_angle=rng.normal(size=(n, 3)) * 0.1,
+                           torso_angle=rng.normal(size=(n, 3)) * 0.1, belt_force=rng.uniform(0, 900, n))
+
+    def scaled(k):
+        return SimpleNamespace(**{f: (v if f == "time" else k * v) for f, v in vars(base).items()})
+
+    root = tmp_path / "body"
+    for name, out in (("A", base), ("B1", scaled(0.9)), ("B2", scaled(1.1))):
+        isomme.write_test(root, name, isomme.body_channels(out, "driver"))
+    (root / "mapping.csv").write_text("test,subject,condition,trial\nA,1,relaxed_unaware,1\n"
+                                      "B1,1,braced_unaware,1\nB2,2,braced_unaware,1\n")
+    chans = ["head_x", "t1_x", "head_pitch", "belt_force"]
+    tr, reader = load_traces(root, chans, t0=-0.01)
+    assert reader["format"] == "isomme-traces" and reader["t0"] == -0.01
+    ta, ya = tr["relaxed_unaware"]["head_x"]
+    np.testing.assert_allclose(ta, t + 0.01, atol=1e-12)
+    np.testing.assert_allclose(ya, base.points[:, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(tr["relaxed_unaware"]["head_pitch"][1], -base.head_angle[:, 1], atol=1e-9)
+    assert "relaxed_unaware" not in tr.sd and set(tr.sd["braced_unaware"]) == set(chans)
+    tb, yb = tr["braced_unaware"]["t1_x"]
+    np.testing.assert_allclose(yb, base.points[:, 1, 0], atol=1e-9)  # the mean of 0.9x and 1.1x
+    np.testing.assert_allclose(tr.sd["braced_unaware"]["t1_x"], np.std([0.9 * base.points[:, 1, 0],
+                                                                        1.1 * base.points[:, 1, 0]], axis=0, ddof=1),
+                               atol=1e-9)
+    # a second head x channel (another filter class): found twice, then named
+    for name in ("B1", "B2"):
+        shutil.rmtree(root / name)
+    (root / "mapping.csv").write_text("test,subject,condition,trial\nA,1,relaxed_unaware,1\n")
+    isomme.write_test(root, "A", isomme.body_channels(base, "driver") + [dict(
+        code="11HEAD000000DSXA", name="head x, CFC 1000", unit="mm", t_first=float(t[0]), dt=1e-3,
+        values=base.points[:, 0, 0] * 1e3)])
+    with pytest.raises(InputError, match="2 channels of HEAD DS X for head_x.*--channel head_x=CODE"):
+        load_traces(root, ["head_x"])
+    tr, reader = load_traces(root, ["head_x"], codes={"head_x": "11HEAD000000DSXA"})
+    assert reader["codes"] == {"head_x": "11HEAD000000DSXA"}
+    with pytest.raises(InputError, match="--t0 applies to a folder of ISO-MME tests"):
+        (tmp_path / "x.csv").write_text("condition,channel,unit,time_s,value\nrelaxed_unaware,head_x,m,0,0\n"
+                                        "relaxed_unaware,head_x,m,0.1,0.01\n")
+        load_traces(tmp_path / "x.csv", ["head_x"], t0=0.1)
+    with pytest.raises(InputError, match="--channel neck_x: not a whole-body channel"):
+        load_traces(root, ["head_x"], codes={"neck_x": "11HEAD000000DSXA"})

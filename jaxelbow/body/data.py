@@ -8,7 +8,7 @@ File format (``read_body_traces`` / ``write_body_traces``; docs/formats.md)::
     relaxed_unaware,head_pitch,rad,0.000,0.0
     ...
 
-An optional column ``sd`` (in the row's unit, > 0) makes the trace a published mean ± SD corridor
+An optional column ``sd`` (in the row's unit, >= 0) makes the trace a published mean ± SD corridor
 (:class:`jaxelbow.testdata.TestTraces`): a trace has it on every row or on none.
 
 One trace per (condition, channel), time strictly increasing, the value in the channel's SI unit
@@ -80,8 +80,8 @@ def read_body_traces(path) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]
                 have.append(None)
             else:
                 sd = finite_number(f"{path}:{lineno}", "sd", get["sd"])
-                if sd <= 0:
-                    raise InputError(f"{path}:{lineno}: sd={get['sd']!r} must be > 0")
+                if sd < 0:
+                    raise InputError(f"{path}:{lineno}: sd={get['sd']!r} must be >= 0")
                 have.append(sd * _TO_SI[si][get["unit"]])
     out = {}
     sd_out: dict = {}

@@ -128,7 +128,7 @@ def run_select(args) -> int:
         raise InputError(f"--candidates {args.candidates!r} names a structure twice")
     for name in candidates:  # an unknown name: one line listing the valid ones, before any work
         make_structure(BODY, name)
-    subject, protocol, traces, truth, source = _body_traces(args, conditions, channels, sc)
+    subject, protocol, traces, truth, source, reader = _body_traces(args, conditions, channels, sc)
     from ..body.data import SYNTHETIC_TRUTH, write_body_traces
     from ..fit.report import file_sha256, provenance, write_json
     from ..fit.selection import compare, format_selection
@@ -151,7 +151,7 @@ def run_select(args) -> int:
     label = "scored on SYNTHETIC traces made by the body model itself, not measured data" if truth else None
     data = {"source": str((out_dir / "synthetic_traces.csv").resolve()) if truth else str(Path(args.data).resolve()),
             "description": source, "synthetic": truth is not None, "conditions": conditions, "channels": channels,
-            "n_traces": len(conditions) * len(channels), "subjects": [0]}
+            "n_traces": len(conditions) * len(channels), "subjects": [0], "reader": reader}
     if truth is not None:
         write_body_traces(out_dir / "synthetic_traces.csv", traces,
                           comment="SYNTHETIC: made by jaxelbow's body model (not people): " + json.dumps(SYNTHETIC_TRUTH))
@@ -182,6 +182,17 @@ def _add_body_data_args(f) -> None:
                    "(docs/formats.md), or a WebPlotDigitizer export with --wpd-mapping; default: a synthetic demonstration")
     f.add_argument("--wpd-mapping", metavar="CSV", help="--data is a WebPlotDigitizer 'export all datasets' CSV; this "
                    "file says which dataset is which: columns dataset,condition,channel,x_unit,y_unit")
+    g = f.add_argument_group("ISO-MME test data (when --data is a folder of ISO-MME tests; several tests of a condition "
+                             "give its mean ± SD corridor)")
+    g.add_argument("--mapping", metavar="CSV", help="which test is which: columns test,subject,condition,trial "
+                   "(default: mapping.csv in the folder)")
+    g.add_argument("--channel", metavar="NAME=CODE", action="append",
+                   help="the ISO-MME code of a channel, e.g. head_x=11HEAD0000H3DSXP (repeat, or comma-separate; "
+                   "default: the one channel of the channel's location, dimension and direction, docs/formats.md)")
+    g.add_argument("--t0", type=float, default=None, metavar="S",
+                   help="the load's onset on the channels' time axis [s] (default 0)")
+    g.add_argument("--cfc", type=int, choices=(60, 180, 600, 1000), metavar="CLASS", help="CFC-filter the channels "
+                   "first (SAE J211 class 60, 180, 600 or 1000)")
     f.add_argument("--condition", default="relaxed_unaware", help="body condition(s), comma-separated "
                    "(relaxed_unaware, relaxed_aware, braced_unaware, braced_aware; default relaxed_unaware)")
     f.add_argument("--channels", default="head_x,t1_x,head_pitch",
@@ -222,7 +233,11 @@ def _body_inputs(args, default_out: str, out_files) -> tuple:
 
     if args.wpd_mapping is not None and args.data is None:
         raise InputError("--wpd-mapping needs --data (the WebPlotDigitizer export it maps)")
-    check_input_paths(("--data", args.data), ("--wpd-mapping", args.wpd_mapping))  # before JAX
+    for opt, v in (("--mapping", args.mapping), ("--channel", args.channel), ("--t0", args.t0), ("--cfc", args.cfc)):
+        if v is not None and args.data is None:
+            raise InputError(f"{opt} needs --data (a folder of ISO-MME tests)")
+    check_input_paths(("--data", args.data), ("--wpd-mapping", args.wpd_mapping), ("--mapping", args.mapping))  # before JAX
+    args.codes = _codes(args.channel)
     out_dir = check_output_dir(args.out or default_out, "--out", explicit=args.out is not None,
                                inputs=() if args.data is None else (args.data,))
     for name in tuple(out_files) + (() if args.data else ("synthetic_traces.csv",)):
@@ -251,13 +266,27 @@ def _body_inputs(args, default_out: str, out_files) -> tuple:
     return out_dir, conditions, channels, weights, sc
 
 
+def _codes(items) -> dict:
+    """{channel: ISO-MME code} of --channel NAME=CODE options (repeated or comma-separated)."""
+    codes = {}
+    for item in (x.strip() for it in (items or ()) for x in it.split(",")):
+        if not item:
+            continue
+        name, eq, code = item.partition("=")
+        if not eq or not name.strip() or len(code.strip()) != 16:
+            raise InputError(f"--channel {item!r}: give NAME=CODE with a 16-character ISO-MME code")
+        codes[name.strip()] = code.strip().upper()
+    return codes
+
+
 def _body_traces(args, conditions, channels, sc) -> tuple:
-    """(subject, protocol, traces, truth or None, source description) of the body options: the test
-    traces read from --data, or the SYNTHETIC demonstration's (made by the model at SYNTHETIC_TRUTH)."""
+    """(subject, protocol, traces, truth or None, source description, reader record) of the body
+    options: the test traces read from --data (jaxelbow.readers.load_traces), or the SYNTHETIC
+    demonstration's (made by the model at SYNTHETIC_TRUTH)."""
     from ._common import body_subject_from_args
 
     subject = body_subject_from_args(args)
-    from ..body.data import SYNTHETIC_TRUTH, read_body_traces, synthetic_body_traces
+    from ..body.data import SYNTHETIC_TRUTH, synthetic_body_traces
     from ..body.model import BODY
     from ..body.rollout import BodyProtocol
 
@@ -267,15 +296,16 @@ def _body_traces(args, conditions, channels, sc) -> tuple:
         truth = {c: BODY.preset(c)._replace(**SYNTHETIC_TRUTH) for c in conditions}
         traces = synthetic_body_traces(truth, protocol, subject, channels=channels)
         source = "synthetic (the model's own response to known parameters, 30 frames/s, noise)"
-    elif args.wpd_mapping is not None:
-        from ..body.data import read_body_webplotdigitizer
-
-        traces = read_body_webplotdigitizer(args.data, args.wpd_mapping)
-        source = f"{Path(args.data).resolve()} (WebPlotDigitizer, mapping {Path(args.wpd_mapping).resolve()})"
+        reader = {"format": "body-traces-csv"}
     else:
-        traces = read_body_traces(args.data)
-        source = str(Path(args.data).resolve())
-    return subject, protocol, traces, truth, source
+        from ..readers import load_traces
+
+        traces, reader = load_traces(args.data, channels, wpd_mapping=args.wpd_mapping, mapping=args.mapping,
+                                     codes=args.codes or None, t0=args.t0, cfc=args.cfc)
+        source = str(Path(args.data).resolve()) + {
+            "wpd": f" (WebPlotDigitizer, mapping {reader.get('mapping')})",
+            "isomme-traces": " (ISO-MME tests" + (", mean ± SD corridors" if traces.sd else "") + ")"}.get(reader["format"], "")
+    return subject, protocol, traces, truth, source, reader
 
 
 def run_fit(args) -> int:
@@ -296,7 +326,7 @@ def run_fit(args) -> int:
     if args.bootstrap:  # before any work: body test traces are one trace per condition and channel
         raise InputError(f"--bootstrap {args.bootstrap}: a subject bootstrap resamples subjects, and body test traces "
                          "hold one trace per condition and channel (one subject): there is nothing to resample")
-    subject, protocol, traces, truth, source = _body_traces(args, conditions, channels, sc)
+    subject, protocol, traces, truth, source, reader = _body_traces(args, conditions, channels, sc)
     from ..body.data import SYNTHETIC_TRUTH, write_body_traces
     from ..fit.traces import fit_traces
 
@@ -329,9 +359,8 @@ def run_fit(args) -> int:
     # data.source is the file a replay reads (for synthetic data the traces written beside fit.json)
     data = {"source": str((out_dir / "synthetic_traces.csv").resolve()) if truth else str(Path(args.data).resolve()),
             "description": source, "synthetic": truth is not None, "conditions": conditions,
-            "n_traces": len(conditions) * len(channels), "subjects": [0],
-            "reader": {"format": "wpd", "mapping": str(Path(args.wpd_mapping).resolve())} if args.wpd_mapping
-            else {"format": "body-traces-csv"}}
+            "n_traces": len(conditions) * len(channels), "subjects": [0], "reader": reader,
+            "corridors": sorted(traces.sd) if getattr(traces, "sd", None) else []}
     if not truth:
         from ..fit.report import file_sha256
 

@@ -61,6 +61,9 @@ CORRELATED = 0.95
 UNDETERMINED_SHARE = 0.5
 #: lag-1 residual autocorrelation above which the Laplace intervals are flagged as too narrow
 AUTOCORRELATED = 0.5
+#: a published SD weighs a sample by at most 1/(this share of the trace's largest SD) (choice: an SD of 0,
+#: as at a corridor's onset, would give one sample all the weight)
+SD_FLOOR_SHARE = 0.1
 #: most bootstrap resamples in one call (all refits are one batch, held in memory)
 MAX_BOOTSTRAP = 2000
 
@@ -119,7 +122,8 @@ def samples_from_traces(traces: Mapping, references: Mapping, *, source: str = "
     for the reference's channels: one segment per condition and channel (``"condition/channel"``).
     A trace with a published SD (:class:`jaxelbow.testdata.TestTraces`) weighs each sample by it:
     the likelihood is y_i ~ N(f(t_i), (σ·SD_i)²) with σ estimated per segment (σ near 1 where the
-    model is as far from the mean as the SD says)."""
+    model is as far from the mean as the SD says), SD_i floored at :data:`SD_FLOOR_SHARE` of the
+    trace's largest SD."""
     from ..testdata import trace_sd
 
     out, conds, scale = {}, {}, {}
@@ -140,8 +144,9 @@ def samples_from_traces(traces: Mapping, references: Mapping, *, source: str = "
             out[key] = (ch, t[keep], y[keep], np.full(n, j), np.zeros(n, int))
             conds[key] = c
             sd = trace_sd(traces, c, ch)
-            if sd is not None:
-                scale[key] = np.asarray(sd, float)[keep]
+            if sd is not None:  # floored (a published SD is often 0 at the onset, where every trace starts at 0)
+                sd = np.asarray(sd, float)
+                scale[key] = np.maximum(sd[keep], SD_FLOOR_SHARE * float(np.max(sd)))
     return Samples(out, source, conds, scale)
 
 
