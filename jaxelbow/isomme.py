@@ -451,6 +451,8 @@ def traces_from_isomme(folder, channels: Sequence[str], *, mapping=None, codes: 
     if extra:
         raise InputError(f"{map_path}: test {extra[0]!r} is in the mapping but not in {folder}")
     traces, sds = {}, {}
+    trials = {cond: {name: [(subject, trial, *got[name]) for subject, trial, got in runs] for name in channels}
+              for cond, runs in by_cond.items()}
     for cond, runs in by_cond.items():
         traces[cond] = {}
         for name in channels:
@@ -470,7 +472,7 @@ def traces_from_isomme(folder, channels: Sequence[str], *, mapping=None, codes: 
             spread = per_subject if per_subject.shape[0] > 1 else np.stack(next(iter(curves.values())))
             traces[cond][name] = (t, per_subject.mean(axis=0))
             sds.setdefault(cond, {})[name] = spread.std(axis=0, ddof=1)
-    return TestTraces(traces, sds)
+    return TestTraces(traces, sds, trials)
 
 
 def channel_code(main: str, dimension: str, direction: str, *, test_object: str = "0", position: str = "0",

@@ -122,6 +122,7 @@ def test_trace_file_errors(tmp_path, text, match):
     (["--data", "missing.csv"], "missing.csv"),
     (["--wpd-mapping", "m.csv"], "--wpd-mapping needs --data"),
     (["--bootstrap", "8"], "one subject): there is nothing to resample"),
+    (["--bootstrap", "-1"], "--bootstrap -1 must be from 0 to 2000"),
 ])
 def test_fit_command_bad_input_is_one_line(argv, needle, tmp_path, capsys):
     from jaxelbow.cli import main

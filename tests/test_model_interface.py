@@ -305,3 +305,38 @@ def test_a_mean_sd_corridor_weighs_each_sample_by_its_sd():
     assert u.to_dict()["noise_relative_to_published_sd"] == ["unaware/ankle_x"]
     assert u.log_likelihood() == pytest.approx(-sum(0.5 * np.log(2 * np.pi * (u.noise_sd["unaware/ankle_x"] * sd) ** 2))
                                                - ts[ts <= refs["unaware"].time[-1] + 1e-12].size / 2, rel=1e-6)
+
+
+def test_traces_formed_from_tests_give_their_subjects_to_the_likelihood_and_the_bootstrap():
+    """SYNTHETIC knee tests of 3 subjects (gains 55, 60, 65) behind one mean trace (as a folder of
+    ISO-MME tests gives): the samples are the tests' own, with their subjects, so a subject bootstrap
+    runs and its interval covers the subjects' spread of the gain; without the tests it is refused."""
+    from jaxelbow.fit.optimize import FitResult
+    from jaxelbow.fit.uncertainty import laplace, samples_from_traces
+    from jaxelbow.reference import references_from_traces
+    from jaxelbow.testdata import TestTraces
+
+    protocol = KNEE.default_protocol
+    t = np.asarray(KNEE.output_times(protocol))
+    rng = np.random.default_rng(4)
+    runs = []
+    for s, kp in ((1, 55.0), (2, 60.0), (3, 65.0)):
+        y = np.asarray(KNEE.simulate_channels(KNEE.preset("unaware")._replace(kp=kp, delay=0.03),
+                                              protocol=protocol)["ankle_x"])
+        runs.append((s, 1, t[::10], np.interp(t[::10], t, y) + rng.normal(0, 2e-4, t[::10].size)))
+    mean = np.mean([r[3] for r in runs], axis=0)
+    traces = TestTraces({"unaware": {"ankle_x": (t[::10], mean)}}, trials={"unaware": {"ankle_x": runs}})
+    assert traces.subjects() == [1, 2, 3] and traces.subjects("aware") == []
+    refs = references_from_traces(traces, conditions=["unaware"], channels=["ankle_x"], protocol=protocol)
+    samples = samples_from_traces(traces, refs)
+    ch, ts, ys, trial, subj = samples.data["unaware/ankle_x"]
+    assert sorted(set(subj.tolist())) == [1, 2, 3] and ts.size == 3 * refs["unaware"].time[::10].size
+    st = free_structure(KNEE, ("unaware",), ("kp", "delay"))
+    result = FitResult(st, st.values({"kp[unaware]": 60.0, "delay[unaware]": 0.03}), {}, {}, "mean", 1, 0, 0, 0.0, 0,
+                       bounds={q.name: q.bounds for q in st.free_quantities})
+    u = laplace(result, samples, protocol=protocol, profile_points=0, bootstrap=16, seed=1)
+    lo, hi = u.bootstrap["intervals"]["kp[unaware]"]
+    assert u.bootstrap["subjects"] == 3 and 55.0 < lo < 60.0 < hi < 65.0
+    plain = TestTraces({"unaware": {"ankle_x": (t[::10], mean)}})
+    with pytest.raises(InputError, match="at least 2 subjects"):
+        laplace(result, samples_from_traces(plain, refs), protocol=protocol, profile_points=0, bootstrap=4)

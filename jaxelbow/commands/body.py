@@ -77,8 +77,8 @@ def _register_fit(sub) -> None:
     f.add_argument("--free", default=None, help="parameters to fit, comma-separated "
                    "(default kp_neck,latency_neck,kp_spine,latency_spine)")
     f.add_argument("--bootstrap", type=int, default=0, metavar="N",
-                   help="subject bootstrap of the intervals (needs test data of several subjects; body test traces "
-                   "hold one trace per channel, so it is refused for them)")
+                   help="also N subject-bootstrap refits of the MAP (percentile intervals; needs the tests of at least 2 "
+                   "subjects per condition, as a folder of ISO-MME tests holds; refused for one trace per channel)")
     f.add_argument("--level", type=float, default=0.95, help="interval probability (default 0.95)")
     f.add_argument("--sensitivity", action="store_true",
                    help="also print elasticities and identifiability of the free fields (forward mode, one tangent each)")
@@ -318,15 +318,25 @@ def run_fit(args) -> int:
     from ..body.model import BODY
 
     free = _names(args.free or ",".join(BODY.default_free), BODY.fit_params, "parameter")
-    if args.bootstrap < 0:
-        raise InputError(f"--bootstrap {args.bootstrap!r} must be >= 0")
+    from ..fit.uncertainty import MAX_BOOTSTRAP
+
+    if not 0 <= args.bootstrap <= MAX_BOOTSTRAP:
+        raise InputError(f"--bootstrap {args.bootstrap!r} must be from 0 to {MAX_BOOTSTRAP}")
     if not 0 < args.level < 1:
         raise InputError(f"--level {args.level!r} must lie between 0 and 1")
     check_posterior_args(args)
-    if args.bootstrap:  # before any work: body test traces are one trace per condition and channel
-        raise InputError(f"--bootstrap {args.bootstrap}: a subject bootstrap resamples subjects, and body test traces "
-                         "hold one trace per condition and channel (one subject): there is nothing to resample")
+    nothing = (f"--bootstrap {args.bootstrap}: a subject bootstrap resamples subjects, and these test traces hold one "
+               "trace per condition and channel (one subject): there is nothing to resample (a folder of ISO-MME tests "
+               "of several subjects has them)")
+    if args.bootstrap and args.data is None:  # before any work
+        raise InputError(nothing)
     subject, protocol, traces, truth, source, reader = _body_traces(args, conditions, channels, sc)
+    from ..testdata import TestTraces
+
+    subjects = traces.subjects() if isinstance(traces, TestTraces) else []
+    if args.bootstrap and (len(subjects) < 2 or any(len(traces.subjects(c)) < 2 for c in conditions)):
+        raise InputError(nothing if len(subjects) < 2 else f"--bootstrap {args.bootstrap}: a condition has the tests "
+                         "of fewer than 2 subjects; a subject bootstrap needs at least 2 in each")
     from ..body.data import SYNTHETIC_TRUTH, write_body_traces
     from ..fit.traces import fit_traces
 
@@ -337,7 +347,8 @@ def run_fit(args) -> int:
     progress = not args.no_progress and sys.stderr.isatty()
     tf = fit_traces(BODY, traces, conditions=conditions, channels=channels, free=free, protocol=protocol,
                     subject=subject, weights=weights, starts=args.starts, seed=args.seed, max_steps=args.steps,
-                    learning_rate=args.learning_rate, level=args.level, source=source, progress=progress)
+                    learning_rate=args.learning_rate, level=args.level, source=source, progress=progress,
+                    bootstrap=args.bootstrap)
     refs, structure, result, unc = tf.references, tf.structure, tf.result, tf.uncertainty
     if args.posterior:
         from ..fit.posterior import nuts
@@ -359,7 +370,7 @@ def run_fit(args) -> int:
     # data.source is the file a replay reads (for synthetic data the traces written beside fit.json)
     data = {"source": str((out_dir / "synthetic_traces.csv").resolve()) if truth else str(Path(args.data).resolve()),
             "description": source, "synthetic": truth is not None, "conditions": conditions,
-            "n_traces": len(conditions) * len(channels), "subjects": [0], "reader": reader,
+            "n_traces": len(conditions) * len(channels), "subjects": subjects or [0], "reader": reader,
             "corridors": sorted(traces.sd) if getattr(traces, "sd", None) else []}
     if not truth:
         from ..fit.report import file_sha256

@@ -27,18 +27,19 @@ class TraceFit:
 def fit_traces(model, traces: Mapping, *, conditions: Sequence[str], channels: Sequence[str], free: Sequence[str],
                protocol, subject=None, weights: Mapping[str, float] | None = None, starts: int = 2, seed: int = 0,
                max_steps: int = 30, learning_rate: float = 0.1, level: float = LEVEL, source: str = "<memory>",
-               progress: bool = False) -> TraceFit:
+               progress: bool = False, bootstrap: int = 0) -> TraceFit:
     """Fit the ``free`` fields of ``model``'s parameters (one value per condition, the free
     structure) to ``traces`` of ``channels`` (weighted by ``weights``) by :func:`jaxelbow.fit.fit`,
     then the MAP and Laplace intervals of the raw samples (:func:`jaxelbow.fit.uncertainty.laplace`,
     one noise SD per condition and channel). ``weights`` weigh the channels in the CORA fit; the
-    likelihood weighs each sample by its segment's estimated noise instead. One-line errors name
-    ``source`` where a condition or a channel has no trace."""
+    likelihood weighs each sample by its segment's estimated noise instead. ``bootstrap``: subject-
+    bootstrap refits of the MAP (traces formed from the tests of at least 2 subjects). One-line
+    errors name ``source`` where a condition or a channel has no trace."""
     refs = trace_references(traces, conditions=conditions, channels=channels, protocol=protocol, weights=weights,
                             source=source)
     structure = free_structure(model, conditions, free)
     result = fit(refs, structure, subject=subject, protocol=protocol, starts=starts, seed=seed, max_steps=max_steps,
                  learning_rate=learning_rate, progress=progress)
     samples = samples_from_traces(traces, refs, source=source)
-    unc = laplace(result, samples, subject=subject, protocol=protocol, level=level)
+    unc = laplace(result, samples, subject=subject, protocol=protocol, level=level, bootstrap=bootstrap, seed=seed)
     return TraceFit(refs, structure, result, unc, samples)

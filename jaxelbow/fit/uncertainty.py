@@ -120,11 +120,13 @@ def samples_from_traces(traces: Mapping, references: Mapping, *, source: str = "
     """The samples of test traces ``{condition: {channel: (time [s], value [SI])}}`` (the whole
     body's test data: one trace per channel, one subject) inside each reference's scoring window,
     for the reference's channels: one segment per condition and channel (``"condition/channel"``).
-    A trace with a published SD (:class:`jaxelbow.testdata.TestTraces`) weighs each sample by it:
+    A trace formed from individual tests (:class:`jaxelbow.testdata.TestTraces` ``trials``, e.g. a
+    folder of ISO-MME tests) contributes those tests' samples with their subjects (as the elbow's
+    trials do: a subject bootstrap resamples them). A trace with a published SD weighs each sample by it:
     the likelihood is y_i ~ N(f(t_i), (σ·SD_i)²) with σ estimated per segment (σ near 1 where the
     model is as far from the mean as the SD says), SD_i floored at :data:`SD_FLOOR_SHARE` of the
     trace's largest SD."""
-    from ..testdata import trace_sd
+    from ..testdata import trace_sd, trace_trials
 
     out, conds, scale = {}, {}, {}
     for c, ref in references.items():
@@ -134,15 +136,28 @@ def samples_from_traces(traces: Mapping, references: Mapping, *, source: str = "
         for j, ch in enumerate(ref.channel_names):
             if ch not in traces[c]:
                 raise InputError(f"{source}: {c} has no {ch} trace")
+            key = f"{c}/{ch}"
+            conds[key] = c
+            runs = trace_trials(traces, c, ch)
+            if runs:  # the individual tests behind the trace: their samples, with their subjects
+                parts = []
+                for i, (subj, _, t, y) in enumerate(runs):
+                    t, y = np.asarray(t, float), np.asarray(y, float)
+                    keep = _in_window(t, t0, t1)
+                    parts.append((t[keep], y[keep], np.full(int(keep.sum()), i), np.full(int(keep.sum()), subj)))
+                t, y, tr, sj = (np.concatenate([p_[k] for p_ in parts]) for k in range(4))
+                if t.size < 3:
+                    raise InputError(f"{source}: {c} {ch} has {t.size} samples inside its scoring window "
+                                     f"[{t0:.4g}, {t1:.4g}] s; intervals need at least 3")
+                out[key] = (ch, t, y, tr.astype(int), sj.astype(int))
+                continue
             t, y = (np.asarray(a, float) for a in traces[c][ch])
             keep = _in_window(t, t0, t1)
             n = int(keep.sum())
             if n < 3:
                 raise InputError(f"{source}: {c} {ch} has {n} samples inside its scoring window "
                                  f"[{t0:.4g}, {t1:.4g}] s; intervals need at least 3")
-            key = f"{c}/{ch}"
             out[key] = (ch, t[keep], y[keep], np.full(n, j), np.zeros(n, int))
-            conds[key] = c
             sd = trace_sd(traces, c, ch)
             if sd is not None:  # floored (a published SD is often 0 at the onset, where every trace starts at 0)
                 sd = np.asarray(sd, float)
