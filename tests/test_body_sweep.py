@@ -33,7 +33,7 @@ def _spec(**over):
 BAD = {
     "implausible stature": ({"subjects": [{"height_m": 3.0, "body_mass_kg": 70}]}, "height_m=3.0"),
     "incomplete subject": ({"subjects": [{"height_m": 1.7}]}, "missing body_mass_kg"),
-    "subjects file": ({"subjects_file": "s.csv"}, "has no subjects file"),
+    "subjects file": ({"subjects_file": "s.csv"}, "s.csv: subjects file not found"),
     "unknown subject field": ({"subjects": [{"stature": 1.7}]}, "unknown key 'stature'"),
     "no subjects file": ({"subjects": [2]}, "has no subjects file"),
     "a boolean subject": ({"subjects": [True]}, "subject True must be 'reference', or an inline table of height_m"),

@@ -340,3 +340,37 @@ def test_traces_formed_from_tests_give_their_subjects_to_the_likelihood_and_the_
     plain = TestTraces({"unaware": {"ankle_x": (t[::10], mean)}})
     with pytest.raises(InputError, match="at least 2 subjects"):
         laplace(result, samples_from_traces(plain, refs), protocol=protocol, profile_points=0, bootstrap=4)
+
+
+def test_a_population_fit_of_a_third_model():
+    """The shared hierarchical inter-subject fit (fit.traces.fit_population_traces) on SYNTHETIC knee
+    tests of 6 subjects, each with its own gain (around 60), latency (around 30 ms) and shank inertia:
+    it recovers each subject's gain within 5 %, and the subjects' median gain lies inside the
+    population median's interval."""
+    from jaxelbow.fit.traces import fit_population_traces
+    from jaxelbow.testdata import TestTraces
+
+    protocol = KNEE.default_protocol
+    t = np.asarray(KNEE.output_times(protocol))
+    rng = np.random.default_rng(7)
+    subjects, runs, gains = {}, [], {}
+    for s in range(1, 7):
+        subjects[s] = KneeSubject(inertia=float(0.35 * np.exp(0.15 * rng.normal())))
+        gains[s] = float(60.0 * np.exp(0.1 * rng.normal()))
+        p = KNEE.preset("unaware")._replace(kp=gains[s], delay=float(0.03 + 0.005 * rng.normal()))
+        y = np.asarray(KNEE.simulate_channels(p, subjects[s], protocol)["ankle_x"])
+        runs.append((s, 1, t[::6], np.interp(t[::6], t, y) + rng.normal(0, 1e-4, t[::6].size)))
+    traces = TestTraces({"unaware": {"ankle_x": (t[::6], np.mean([r[3] for r in runs], axis=0))}},
+                        trials={"unaware": {"ankle_x": runs}})
+    res = fit_population_traces(KNEE, traces, subjects, conditions=("unaware",), channels=("ankle_x",),
+                                free=("kp", "delay"), protocol=protocol, starts=2, max_steps=80)
+    h = res.population
+    assert h.subjects == list(range(1, 7)) and h.converged, h.warnings
+    for s in subjects:
+        assert h.subject_values[s]["kp[unaware]"] == pytest.approx(gains[s], rel=0.05), s
+    lo, hi = h.mean_interval["kp[unaware]"]
+    assert lo <= float(np.median(list(gains.values()))) <= hi
+    assert set(h.noise_sd) == {"unaware/ankle_x"}
+    with pytest.raises(InputError, match="subject 6 has no anthropometry"):
+        fit_population_traces(KNEE, traces, {s: subjects[s] for s in range(1, 6)}, conditions=("unaware",),
+                              channels=("ankle_x",), free=("kp", "delay"), protocol=protocol, starts=1, max_steps=2)

@@ -36,7 +36,8 @@ from ..errors import InputError
 from ..testdata import TestTraces, trace_sd
 from ..wpd import read_wpd_datasets
 
-__all__ = ["CHANNEL_UNITS", "read_body_traces", "write_body_traces", "synthetic_body_traces", "COLUMNS",
+__all__ = ["CHANNEL_UNITS", "read_body_traces", "write_body_traces", "synthetic_body_traces", "synthetic_body_tests",
+           "SYNTHETIC_SPREAD", "COLUMNS",
            "read_body_webplotdigitizer", "WPD_MAPPING_COLUMNS"]
 
 COLUMNS = ("condition", "channel", "unit", "time_s", "value")
@@ -207,3 +208,42 @@ def synthetic_body_traces(params_by_condition, protocol, subject=None, *, channe
             clean = np.interp(t, t_sim, y[ch][i])
             out[c][ch] = (t, clean + rng.normal(0.0, SYNTHETIC_NOISE[CHANNEL_UNITS[ch]], t.size))
     return out
+
+
+#: Between-subject spread of the multi-subject demonstration (choice): each subject's gains are the
+#: generating value times exp(0.1 z), its latencies the generating value plus 5 ms z, z ~ N(0, 1).
+SYNTHETIC_SPREAD = {"gain_log_sd": 0.1, "latency_sd_s": 0.005}
+
+
+def synthetic_body_tests(params_by_condition, protocol, subject=None, *, n_subjects: int = 5,
+                         channels=("head_x", "t1_x", "head_pitch"), seed: int = 0, subjects=None) -> tuple:
+    """**Synthetic** tests of ``n_subjects`` virtual occupants (not people): each its own draw of the
+    generating values (:data:`SYNTHETIC_SPREAD` around ``params_by_condition``, on the fields of
+    :data:`SYNTHETIC_TRUTH`), simulated with its own anthropometry (``subjects`` = {1..n: BodySubject};
+    default ``subject`` for all) and sampled as :func:`synthetic_body_traces` with its own noise.
+    Returns (:class:`~jaxelbow.testdata.TestTraces` of the mean traces with the tests behind them,
+    {subject: {condition: BodyParams}}: each subject's generating values)."""
+    if not (isinstance(n_subjects, int) and n_subjects >= 2):
+        raise InputError(f"n_subjects={n_subjects!r} must be an integer >= 2")
+    if subjects is not None and sorted(subjects) != list(range(1, n_subjects + 1)):
+        raise InputError(f"subjects must be keyed 1..{n_subjects}")
+    rng = np.random.default_rng(seed)
+    per_subject, runs = {}, {}
+    for s in range(1, n_subjects + 1):
+        z = rng.normal(size=len(SYNTHETIC_TRUTH))
+        params = {}
+        for c, p in params_by_condition.items():
+            change = {}
+            for zi, name in zip(z, SYNTHETIC_TRUTH):
+                v = float(getattr(p, name))
+                change[name] = (max(0.0, v + SYNTHETIC_SPREAD["latency_sd_s"] * zi) if name.startswith("latency_")
+                                else v * math.exp(SYNTHETIC_SPREAD["gain_log_sd"] * zi))
+            params[c] = p._replace(**change)
+        per_subject[s] = params
+        tr = synthetic_body_traces(params, protocol, subject if subjects is None else subjects[s], channels=channels,
+                                   seed=seed * 1000 + s)
+        for c, chans in tr.items():
+            for ch, (t, y) in chans.items():
+                runs.setdefault(c, {}).setdefault(ch, []).append((s, 1, t, y))
+    mean = {c: {ch: (r[0][2], np.mean([x[3] for x in r], axis=0)) for ch, r in d.items()} for c, d in runs.items()}
+    return TestTraces(mean, trials=runs), per_subject

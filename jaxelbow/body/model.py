@@ -175,9 +175,43 @@ class BodyModel:
         validate_body_subject(subject)
 
     def subjects_table(self, path=None) -> dict:
-        """The body has no subjects file: sweeps give its subjects inline (InputError)."""
-        raise InputError(f"model {self.name!r} has no subjects file; give subjects as {self.subject_label!r} or "
-                         f"inline tables of {', '.join(BodySubject._fields)}")
+        """{id: BodySubject} of a subjects CSV (columns ``subject,height_m,body_mass_kg,sex``, sex
+        ``male`` or ``female``; docs/formats.md). The body ships none (``path`` None: InputError)."""
+        if path is None:
+            raise InputError(f"model {self.name!r} has no subjects file of its own; give one (columns subject,height_m,"
+                             f"body_mass_kg,sex), or subjects as {self.subject_label!r} or inline tables of "
+                             f"{', '.join(BodySubject._fields)}")
+        from pathlib import Path
+
+        from .._io import finite_number, read_csv_table
+
+        if not Path(path).is_file():
+            raise InputError(f"{path}: subjects file not found")
+        from .anthropometry import validate_body_subject
+
+        cols = ("subject", "height_m", "body_mass_kg", "sex")
+        header, rows = read_csv_table(path, cols, empty="no subject rows", hint="; need " + ",".join(cols))
+        idx = {c: header.index(c) for c in cols}
+        out = {}
+        for lineno, row in rows:
+            cell = {c: (row[i].strip() if i < len(row) else "") for c, i in idx.items()}
+            where = f"{path}:{lineno}"
+            try:
+                sid = int(cell["subject"])
+            except ValueError:
+                raise InputError(f"{where}: subject={cell['subject']!r} is not an integer") from None
+            if sid in out:
+                raise InputError(f"{where}: subject {sid} again")
+            if cell["sex"] not in ("male", "female"):
+                raise InputError(f"{where}: sex={cell['sex']!r}; valid: male, female")
+            subj = BodySubject(finite_number(where, "height_m", cell["height_m"]),
+                               finite_number(where, "body_mass_kg", cell["body_mass_kg"]), float(cell["sex"] == "female"))
+            try:
+                validate_body_subject(subj)
+            except InputError as exc:
+                raise InputError(f"{where}: {exc}") from None
+            out[sid] = subj
+        return out
 
     def protocol_from_table(self, src: str, table, base_dir=None) -> BodyProtocol:
         """The ``[protocol]`` table of a body sweep file: ``scenario`` (a shipped name or a TOML path) or

@@ -79,6 +79,10 @@ def _register_fit(sub) -> None:
     f.add_argument("--bootstrap", type=int, default=0, metavar="N",
                    help="also N subject-bootstrap refits of the MAP (percentile intervals; needs the tests of at least 2 "
                    "subjects per condition, as a folder of ISO-MME tests holds; refused for one trace per channel)")
+    f.add_argument("--subjects", type=int, default=1, metavar="N",
+                   help="the synthetic demonstration's number of virtual occupants (default 1; N >= 2: each its own "
+                   "draw of the gains and latencies around the generating values, their mean is the reference and "
+                   "--bootstrap resamples them); not with --data")
     f.add_argument("--level", type=float, default=0.95, help="interval probability (default 0.95)")
     f.add_argument("--sensitivity", action="store_true",
                    help="also print elasticities and identifiability of the free fields (forward mode, one tangent each)")
@@ -106,7 +110,7 @@ def _register_select(sub) -> None:
     f.add_argument("--candidates", default=BODY_CANDIDATES, help=f"comma-separated structures (default {BODY_CANDIDATES})")
     f.add_argument("--out", metavar="DIR", help="output folder (default body_selection): selection.json, selection.csv, "
                    "and for synthetic data the traces used (synthetic_traces.csv)")
-    f.set_defaults(func=run_select)
+    f.set_defaults(func=run_select, subjects=1)  # one virtual occupant in its demonstration
 
 
 NO_HELDOUT = "body test traces hold one trace per condition and channel: no second trial to hold out"
@@ -286,6 +290,8 @@ def _body_traces(args, conditions, channels, sc) -> tuple:
     from ._common import body_subject_from_args
 
     subject = body_subject_from_args(args)
+    import numpy as np
+
     from ..body.data import SYNTHETIC_TRUTH, synthetic_body_traces
     from ..body.model import BODY
     from ..body.rollout import BodyProtocol
@@ -294,8 +300,21 @@ def _body_traces(args, conditions, channels, sc) -> tuple:
     truth = None
     if args.data is None:
         truth = {c: BODY.preset(c)._replace(**SYNTHETIC_TRUTH) for c in conditions}
-        traces = synthetic_body_traces(truth, protocol, subject, channels=channels)
-        source = "synthetic (the model's own response to known parameters, 30 frames/s, noise)"
+        n = args.subjects
+        if n > 1:
+            from ..body.data import synthetic_body_tests
+
+            traces, per_subject = synthetic_body_tests(truth, protocol, subject, n_subjects=n, channels=channels,
+                                                       seed=args.seed)
+            # the generating values: the median over the virtual occupants (as the elbow's truth file)
+            truth = {c: truth[c]._replace(**{k: float(np.median([float(getattr(per_subject[s][c], k))
+                                                                 for s in per_subject])) for k in SYNTHETIC_TRUTH})
+                     for c in conditions}
+            source = (f"synthetic ({n} virtual occupants: the model's own responses to known parameters around the "
+                      "generating values, 30 frames/s, noise; their mean is the reference)")
+        else:
+            traces = synthetic_body_traces(truth, protocol, subject, channels=channels)
+            source = "synthetic (the model's own response to known parameters, 30 frames/s, noise)"
         reader = {"format": "body-traces-csv"}
     else:
         from ..readers import load_traces
@@ -328,8 +347,12 @@ def run_fit(args) -> int:
     nothing = (f"--bootstrap {args.bootstrap}: a subject bootstrap resamples subjects, and these test traces hold one "
                "trace per condition and channel (one subject): there is nothing to resample (a folder of ISO-MME tests "
                "of several subjects has them)")
-    if args.bootstrap and args.data is None:  # before any work
-        raise InputError(nothing)
+    if args.subjects < 1:
+        raise InputError(f"--subjects {args.subjects!r} must be >= 1")
+    if args.subjects > 1 and args.data is not None:
+        raise InputError(f"--subjects {args.subjects} sets the synthetic demonstration's occupants; --data brings its own")
+    if args.bootstrap and args.data is None and args.subjects < 2:  # before any work
+        raise InputError(nothing.replace("these test traces hold", "the demonstration holds") + "; or --subjects N")
     subject, protocol, traces, truth, source, reader = _body_traces(args, conditions, channels, sc)
     from ..testdata import TestTraces
 
@@ -388,7 +411,9 @@ def run_fit(args) -> int:
     _plot_fit(out_dir / "fit.png", result, refs, subject, protocol, channels, truth is not None)
     if truth is not None:
         write_body_traces(out_dir / "synthetic_traces.csv", traces,
-                          comment="SYNTHETIC: made by jaxelbow's body model (not people): " + json.dumps(SYNTHETIC_TRUTH))
+                          comment="SYNTHETIC: made by jaxelbow's body model (not people): " + json.dumps(SYNTHETIC_TRUTH)
+                          + (f"; the mean of {args.subjects} virtual occupants around these values" if args.subjects > 1
+                             else ""))
         from ..fit.report import file_sha256
 
         payload["data"]["sha256"] = file_sha256(out_dir / "synthetic_traces.csv")

@@ -16,6 +16,7 @@ ORDER = 45
 OUTPUT_FILES = ("predicted_corridors.csv", "population_summary.json", "fig3_population.png")
 #: What ``population --fit`` writes there.
 FIT_OUTPUT_FILES = ("population_fit.json", "population_fit_subjects.csv", "fig3_population_fit.png")
+BODY_FIT_OUTPUT_FILES = ("population_fit.json", "population_fit_subjects.csv")
 #: What ``population --model body`` writes there.
 BODY_OUTPUT_FILES = ("predicted_corridors.csv", "population_summary.json", "body_population.png")
 
@@ -52,8 +53,9 @@ def register(sub) -> None:
     p.add_argument("--body-mass", nargs=2, type=float, metavar=("MEAN_KG", "SD_KG"),
                    help="elbow: sample body mass instead (e.g. Table 1's weights: 72.8 5.7) and take forearm+hand = 0.0223 x "
                    "body mass (docs/model.md §3); body: the body mass distribution (default Table 1's weights)")
-    p.add_argument("--female-share", type=float, default=0.0, metavar="P",
-                   help="body: probability that a sampled occupant is female (default 0: the study's subjects were men)")
+    p.add_argument("--female-share", type=float, default=None, metavar="P",
+                   help="body: probability that a sampled occupant is female (default 0: the study's subjects were men; "
+                   "0.5 for the --fit demonstration's occupants)")
     p.add_argument("--cv", type=float, default=0.2, help="log-SD of the factors (default 0.2): elbow kp, ki, c_ext; body kp and ki per "
                    "group and the passive damping scale")
     p.add_argument("--latency-sd", type=float, default=0.01, help="SD of the latency offset [s] (default 0.01)")
@@ -64,7 +66,12 @@ def register(sub) -> None:
                    "drawn from population distributions, fitted jointly to every trace; population mean and spread, "
                    "per-subject estimates with intervals, independent per-subject fits beside them, predicted "
                    "population corridors against the test corridors")
-    f.add_argument("--starts", type=int, default=32, help="--fit: starts of the pooled fit that seeds it (default 32)")
+    f.add_argument("--starts", type=int, default=None, help="--fit: starts of the pooled fit that seeds it (default 32; "
+                   "the body 2)")
+    f.add_argument("--subjects-file", metavar="CSV", help="--model body --fit --reference: the tested occupants' "
+                   "anthropometry, columns subject,height_m,body_mass_kg,sex (docs/formats.md)")
+    f.add_argument("--channels", default="head_x,t1_x,head_pitch",
+                   help="--model body --fit: the channels fitted (default head_x,t1_x,head_pitch)")
     f.add_argument("--level", type=float, default=0.95, help="--fit: interval level (default 0.95)")
     f.add_argument("--no-progress", action="store_true", help="--fit: no progress bars")
     b = p.add_argument_group("whole body (--model body)")
@@ -84,14 +91,20 @@ def run(args: argparse.Namespace) -> int:
     reference = None if args.reference is None or args.reference.lower() == "none" else args.reference
     check_input_paths(("--reference", reference), ("--mapping", getattr(args, "mapping", None)))  # before JAX
     out = check_output_dir(args.out or "population", "--out", explicit=args.out is not None)  # before any work
-    if args.fit and args.model == "body":
-        raise InputError("--fit applies to --model elbow only")
-    files = BODY_OUTPUT_FILES if args.model == "body" else FIT_OUTPUT_FILES if args.fit else OUTPUT_FILES
+    files = (BODY_FIT_OUTPUT_FILES if args.fit else BODY_OUTPUT_FILES) if args.model == "body" else \
+        FIT_OUTPUT_FILES if args.fit else OUTPUT_FILES
     for name in files:
         check_output_path(out / name, "--out")
     from ..model import get_model
 
     model = get_model(args.model)
+    body_fit = args.model == "body" and args.fit
+    if not body_fit:
+        for opt, v in (("--subjects-file", args.subjects_file),
+                       ("--channels", None if args.channels == "head_x,t1_x,head_pitch" else args.channels)):
+            if v is not None:
+                raise InputError(f"{opt} applies to --model body --fit")
+    args.conditions_given = args.conditions is not None
     args.conditions = args.conditions or list(model.conditions)
     for c in args.conditions:
         if c not in model.conditions:
@@ -100,6 +113,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.seed < 0:
         raise InputError(f"--seed {args.seed} must be >= 0")
+    if args.fit and args.model == "body":
+        return _run_body_fit(args, out)
+    if args.starts is None:
+        args.starts = 32
+    if args.female_share is None:
+        args.female_share = 0.0
     if args.fit:
         return _run_fit(args, out)
     if args.n_subjects is None:
@@ -246,6 +265,132 @@ def _run_fit(args, out) -> int:
     return 0
 
 
+def _run_body_fit(args, out) -> int:
+    """``population --model body --fit``: the hierarchical inter-subject fit of the whole body to the
+    tests of several occupants (--reference: a folder of ISO-MME tests with --subjects-file), or the
+    SYNTHETIC demonstration: --n-subjects virtual occupants (default 5) of drawn stature, mass and
+    sex, each with its own gains and latencies around the body fit's generating values."""
+    import json
+    import sys
+    import time
+
+    import numpy as np
+
+    from ..body.model import BODY, BODY_CHANNELS
+    from ..body.rollout import BodyProtocol
+    from .body import vehicle_scenario
+
+    t0 = time.perf_counter()
+    for opt in ("forearm_hand",):
+        if getattr(args, opt) is not None:
+            raise InputError(f"--{opt.replace('_', '-')} applies to the elbow")
+    channels = [c.strip() for c in args.channels.split(",") if c.strip()]
+    for c in channels:
+        if c not in BODY_CHANNELS:
+            raise InputError(f"unknown channel {c!r}; valid: {', '.join(BODY_CHANNELS)}")
+    if not channels:
+        raise InputError("--channels names no channel")
+    conditions = list(args.conditions) if args.conditions_given else ["relaxed_unaware"]  # the body fit's default
+    starts = 2 if args.starts is None else args.starts
+    if starts < 1:
+        raise InputError(f"--starts {starts} must be >= 1")
+    if not 0 < args.level < 1:
+        raise InputError(f"--level {args.level} must lie between 0 and 1")
+    reference = None if args.reference is None or args.reference.lower() == "none" else args.reference
+    if reference is None:
+        n = 5 if args.n_subjects is None else args.n_subjects
+        if n < 5:
+            raise InputError(f"--n-subjects {n}: the demonstration's population fit needs at least 5 occupants")
+        if args.subjects_file is not None:
+            raise InputError("--subjects-file gives the anthropometry of --reference tests")
+    elif args.subjects_file is None:
+        raise InputError("--reference tests need --subjects-file (each occupant's stature, mass and sex)")
+    share = 0.5 if args.female_share is None else args.female_share
+    if not 0 <= share <= 1:
+        raise InputError(f"--female-share {share} must lie in [0, 1]")
+    # the record of `body fit` by default: 0.5 s after the onset, 1 s of settling
+    sc = vehicle_scenario(args.scenario or "braking", args.duration_s or 0.5, args.settle_s or 1.0)
+    protocol = BodyProtocol(scenario=sc, occupant=args.occupant or "driver")
+    truth_subjects = None
+    if reference is None:
+        from ..body.anthropometry import BodySubject
+        from ..body.data import SYNTHETIC_TRUTH, synthetic_body_tests
+        from ..sweep.population import PopulationOptions
+
+        rng = np.random.default_rng(args.seed)
+        opts = PopulationOptions(n_subjects=max(10, n), seed=args.seed, height_m=args.height, body_mass_kg=args.body_mass,
+                                 female_share=share)
+        draws = BODY.population.subjects(n, rng, BODY.population.distribution(opts))
+        subjects = {i + 1: BodySubject(*(float(x) for x in row)) for i, row in enumerate(draws)}
+        centre = {c: BODY.preset(c)._replace(**SYNTHETIC_TRUTH) for c in conditions}
+        traces, truth_subjects = synthetic_body_tests(centre, protocol, n_subjects=n, channels=channels, seed=args.seed,
+                                                      subjects=subjects)
+        source = (f"SYNTHETIC: {n} virtual occupants made by the body model (not people), each its own gains and "
+                  "latencies around the generating values")
+    else:
+        from ..readers import load_traces
+
+        subjects = BODY.subjects_table(args.subjects_file)
+        codes = None
+        if args.channel:
+            from .body import _codes
+
+            codes = _codes([args.channel])
+        traces, _ = load_traces(reference, channels, "--reference", mapping=args.mapping, codes=codes, t0=args.t0,
+                                cfc=args.cfc)
+        source = str(reference)
+    from ..fit.traces import fit_population_traces
+
+    print(f"population fit of {', '.join(BODY.default_free)} for {', '.join(conditions)} on {', '.join(channels)}; "
+          f"data: {source}", file=sys.stderr)
+    res = fit_population_traces(BODY, traces, subjects, conditions=conditions, channels=channels,
+                                free=BODY.default_free, protocol=protocol, starts=starts, seed=args.seed,
+                                level=float(args.level), source=source, progress=not args.no_progress)
+    h = res.population
+    for w in h.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    truth = None
+    if truth_subjects is not None:
+        from ..body.data import SYNTHETIC_SPREAD, SYNTHETIC_TRUTH
+
+        truth = {"centre": {f"{k}[{c}]": v for c in conditions for k, v in SYNTHETIC_TRUTH.items()},
+                 "subjects": {s: {f"{k}[{c}]": float(getattr(p[c], k)) for c in conditions for k in SYNTHETIC_TRUTH}
+                              for s, p in truth_subjects.items()},
+                 "spread": dict(SYNTHETIC_SPREAD)}
+        truth["median"] = {q: float(np.median([truth["subjects"][s][q] for s in truth["subjects"]]))
+                           for q in truth["centre"]}
+    from ..fit.report import provenance, write_json
+
+    out.mkdir(parents=True, exist_ok=True)
+    payload = {"model": "body", "structure": res.pooled.structure.name,
+               "data": {"source": source, "synthetic": truth is not None, "subjects": h.subjects,
+                        "conditions": conditions, "channels": channels,
+                        "anthropometry": {s: dict(subjects[s]._asdict()) for s in h.subjects}},
+               **BODY.fit_record(BODY.default_subject, protocol),
+               "pooled_fit": {k: float(v) for k, v in res.pooled.values.items() if k in res.pooled.structure.free},
+               **h.to_dict(), "truth": truth, "provenance": provenance(getattr(args, "argv", None)),
+               "run_time_s": time.perf_counter() - t0}
+    write_json(out / "population_fit.json", json.loads(json.dumps(payload, default=str)))
+    from .._io import write_csv
+
+    rows = []
+    for s in h.subjects:
+        for k in h.names:
+            lo, hi = h.subject_intervals[s][k]
+            ilo, ihi = h.independent_intervals[s][k]
+            rows.append([s, k, f"{h.subject_values[s][k]:.6g}", f"{lo:.6g}", f"{hi:.6g}",
+                         f"{h.independent_values[s][k]:.6g}", f"{ilo:.6g}", f"{ihi:.6g}",
+                         "" if truth is None else f"{truth['subjects'][s][k]:.6g}", h.units[k]])
+    write_csv(out / "population_fit_subjects.csv",
+              ["subject", "quantity", "hierarchical", "hierarchical_lo", "hierarchical_hi", "independent",
+               "independent_lo", "independent_hi", "generating", "unit"], rows,
+              comments=["SYNTHETIC data made by the body model (not people); generating: the value that made them"]
+              if truth else ())
+    print(_fit_table(h, truth is not None, truth=truth))
+    print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out}/population_fit.json, population_fit_subjects.csv")
+    return 0
+
+
 def _predicted_population(h, pooled, seed, n: int = 200) -> dict:
     """Corridors of ``n`` virtual subjects drawn from the fitted population (u ~ N(mu, tau^2), the
     data subjects' anthropometry in turn): {condition: {"predicted": Corridor}}."""
@@ -277,11 +422,14 @@ def _predicted_population(h, pooled, seed, n: int = 200) -> dict:
             for c in st.conditions}
 
 
-def _fit_table(h, synthetic: bool) -> str:
+def _fit_table(h, synthetic: bool, truth=None) -> str:
+    """The population fit's table; ``truth``: the SYNTHETIC demonstration's generating values (the
+    population's centre, the drawn subjects' median and each subject's), printed beside the fit."""
     from ..fit.report import _columns
 
     pct = f"{h.level:.0%}"
-    lines = ["fitted to SYNTHETIC virtual volunteers (jaxelbow synth), not measured data"] if synthetic else []
+    lines = ([("fitted to SYNTHETIC virtual volunteers (jaxelbow synth), not measured data" if truth is None else
+               "fitted to SYNTHETIC occupants made by the body model, not measured data")] if synthetic else [])
     lines.append(f"population fit: {len(h.subjects)} subjects, {h.iterations} EM steps"
                  + ("" if h.converged else " (NOT converged)"))
     rows = [["quantity", "median", f"{pct} interval", "spread tau (u)", f"{pct} interval", "middle 68 %",
@@ -294,7 +442,11 @@ def _fit_table(h, synthetic: bool) -> str:
                      f"[{slo:.3g}, {'open' if shi is None else f'{shi:.3g}'}]",
                      f"{r0:.4g}-{r1:.4g}", f"{h.independent_spread_u[k]:.3g}", f"{h.hierarchical_spread_u[k]:.3g}",
                      h.units[k] + ("  (not determined)" if k in h.undetermined else "")])
-    lines += _columns(rows, "lrrrrrrrl")
+    if truth is not None:
+        rows[0].insert(3, "generating median")
+        for r, k in zip(rows[1:], h.names):
+            r.insert(3, f"{truth['median'][k]:.4g}")
+    lines += _columns(rows, "lrrr" + "rrrrr" + ("r" if truth is not None else "") + "l")
     lines.append("  u: the fit's unconstrained coordinate (logit of the position within the bounds, in log scale for "
                  "positive lower bounds); indep./hier. SD: spread over subjects of the independent and the "
                  "hierarchical per-subject estimates (shrinkage where hier. < indep.)")
@@ -303,7 +455,14 @@ def _fit_table(h, synthetic: bool) -> str:
     for s in h.subjects:
         rows.append([str(s), *(f"{h.subject_values[s][k]:.4g}" for k in h.names)])
         rows.append(["  indep.", *(f"{h.independent_values[s][k]:.4g}" for k in h.names)])
+        if truth is not None:
+            rows.append(["  generating", *(f"{truth['subjects'][s][k]:.4g}" for k in h.names)])
     lines += _columns(rows, "l" + "r" * len(h.names))
+    if truth is not None:
+        inside = [k for k in h.names if h.mean_interval[k][0] <= truth["median"][k] <= h.mean_interval[k][1]]
+        lines.append(f"generating median over the {len(h.subjects)} occupants inside the population median's interval: "
+                     f"{len(inside)} of {len(h.names)}" + ("" if len(inside) == len(h.names) else " (outside: " + ", ".join(
+                         k for k in h.names if k not in inside) + ")"))
     return "\n".join(lines)
 
 

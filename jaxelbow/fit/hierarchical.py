@@ -60,7 +60,7 @@ from .optimize import FitResult
 from .transforms import to_bounded
 from .uncertainty import LEVEL, _lm, _unconstrained
 
-__all__ = ["Hierarchical", "hierarchical_fit", "population_volunteers"]
+__all__ = ["Hierarchical", "hierarchical_fit", "hierarchical_fit_samples", "population_volunteers"]
 
 
 @dataclass
@@ -127,14 +127,17 @@ class _SubjectsProblem:
     population prior (or the flat prior on the bounds with ``population=None``)."""
 
     def __init__(self, result: FitResult, samples, subjects: Mapping, protocol):
-        from ..elbow.anthropometry import Subject
-
         st = result.structure
         self.free = [q.name for q in st.free_quantities]
         self.bounds = [tuple(map(float, result.bounds[n])) for n in self.free]
         fixed = {k: v for k, v in result.values.items() if k not in self.free}
-        self.conds = list(st.conditions)
-        ids = sorted({int(s) for c in self.conds for s in samples.data[c][4]})
+        conds = list(st.conditions)
+        if samples.scale:
+            raise InputError(f"{samples.source}: a population fit takes the subjects' own tests, not mean ± SD corridors")
+        #: the segments (one noise SD each, shared by the subjects): keys and (condition index, channel)
+        self.keys = [k for c in conds for k in samples.keys_of(c)]
+        where = [(conds.index(samples.condition_of(k)), samples.data[k][0]) for k in self.keys]
+        ids = sorted({int(s) for k in self.keys for s in samples.data[k][4]})
         missing = [s for s in ids if s not in subjects]
         if missing:
             raise InputError(f"subject {missing[0]} of the data has no anthropometry")
@@ -142,8 +145,8 @@ class _SubjectsProblem:
         per = []
         for s in ids:
             t, y, ci = [], [], []
-            for j, c in enumerate(self.conds):
-                _, tc, yc, _, sc = samples.data[c]
+            for j, k in enumerate(self.keys):
+                _, tc, yc, _, sc = samples.data[k]
                 keep = sc == s
                 t.append(tc[keep])
                 y.append(yc[keep])
@@ -159,28 +162,26 @@ class _SubjectsProblem:
             n = t.size
             self.t[k, :n], self.y[k, :n], self.ci[k, :n], self.w[k, :n] = t, y, ci, 1.0
             self.t[k, n:] = t[-1] if n else 0.0
-        self.onehot = np.stack([(self.ci == j) & (self.w > 0) for j in range(len(self.conds))], -1).astype(float)
-        self.n_per_condition = self.onehot.sum((0, 1))
-        H = jnp.asarray([float(subjects[s].height_m) for s in ids])
-        M = jnp.asarray([float(subjects[s].forearm_hand_kg) for s in ids])
-        grid = jnp.asarray(np.arange(protocol.n_outputs) * protocol.output_dt)
-        chan = {c: samples.data[c][0] for c in self.conds}
+        self.onehot = np.stack([(self.ci == j) & (self.w > 0) for j in range(len(self.keys))], -1).astype(float)
+        self.n_per_condition = self.onehot.sum((0, 1))  # per segment
+        first = subjects[ids[0]]
+        subj = type(first)(*(jnp.asarray([float(getattr(subjects[s], f)) for s in ids]) for f in first._fields))
+        grid = jnp.asarray(np.asarray(st.model.output_times(protocol), float))  # a record may start before 0
         free, bounds, model = self.free, self.bounds, st.model
-        conds = self.conds
 
-        def residual(u, h, m, t, y, ci):
+        def residual(u, sj, t, y, ci):
             vals = dict(fixed, **{k: to_bounded(u[i], *bounds[i]) for i, k in enumerate(free)})
-            sim = model.simulate_channels(st.params(vals), Subject(h, m), protocol)
-            rows = jnp.stack([jnp.interp(t, grid, sim[chan[c]][j]) for j, c in enumerate(conds)])
+            sim = model.simulate_channels(st.params(vals), sj, protocol)
+            rows = jnp.stack([jnp.interp(t, grid, sim[ch][j]) for j, ch in where])
             return jnp.take_along_axis(rows, ci[None, :], axis=0)[0] - y
 
-        def one(u, h, m, t, y, ci):
-            return residual(u, h, m, t, y, ci), jax.jacfwd(residual)(u, h, m, t, y, ci)
+        def one(u, sj, t, y, ci):
+            return residual(u, sj, t, y, ci), jax.jacfwd(residual)(u, sj, t, y, ci)
 
-        data = (H, M, jnp.asarray(self.t), jnp.asarray(self.y), jnp.asarray(self.ci))
+        data = (subj, jnp.asarray(self.t), jnp.asarray(self.y), jnp.asarray(self.ci))
         batched = jax.jit(jax.vmap(one))
         self.res_jac_batch = lambda u: batched(u, *data)
-        self.inv_var = np.ones(len(self.conds))
+        self.inv_var = np.ones(len(self.keys))
         self.population = None  # (mu, tau) or None for the flat prior
 
     def _ws(self):
@@ -208,14 +209,27 @@ class _SubjectsProblem:
 def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects: Mapping | None = None, *,
                      protocol=None, level: float = LEVEL, max_iter: int = 500, tol: float = 1e-5,
                      progress: bool = True) -> Hierarchical:
-    """Fit the population model (module docstring) to every subject of ``responses``, starting
-    from the pooled fit ``result`` (its structure, bounds and values). ``subjects``: {id: Subject}
-    (default Table 1). Needs at least 2 subjects."""
+    """Fit the population model (module docstring) to every subject of the elbow's ``responses``
+    (a :class:`jaxelbow.dataset.ResponseSet`), starting from the pooled fit ``result`` (its
+    structure, bounds and values). ``subjects``: {id: Subject} (default Table 1). Needs at least 2
+    subjects. :func:`hierarchical_fit_samples` is the same fit of any model's samples."""
+    from ..elbow.anthropometry import load_subjects
+    from .uncertainty import samples_from_responses
+
+    samples = samples_from_responses(responses, {c: references[c] for c in result.structure.conditions})
+    return hierarchical_fit_samples(result, samples, dict(load_subjects() if subjects is None else subjects),
+                                    protocol=protocol, level=level, max_iter=max_iter, tol=tol, progress=progress)
+
+
+def hierarchical_fit_samples(result: FitResult, samples, subjects: Mapping, *, protocol=None, level: float = LEVEL,
+                             max_iter: int = 500, tol: float = 1e-5, progress: bool = True) -> Hierarchical:
+    """The population model (module docstring) fitted to raw ``samples`` of several subjects
+    (:class:`jaxelbow.fit.uncertainty.Samples`, one noise SD per segment: a condition, or a condition
+    and channel), each simulated with its own anthropometry ``subjects`` = {id: the model's
+    Subject}, starting from the pooled fit ``result``. Needs at least 2 subjects."""
     from scipy.stats import chi2, norm, t as student
 
-    from ..elbow.anthropometry import load_subjects
     from .._io import progress as progress_bar
-    from .uncertainty import samples_from_responses
 
     if not (isinstance(level, float) and 0 < level < 1):
         raise InputError(f"level={level!r} must lie between 0 and 1")
@@ -223,11 +237,10 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
         raise InputError(f"max_iter={max_iter!r} must be an integer >= 1")
     if not (isinstance(tol, (int, float)) and not isinstance(tol, bool) and 0 < tol < math.inf):
         raise InputError(f"tol={tol!r} must be a positive number")
-    samples = samples_from_responses(responses, {c: references[c] for c in result.structure.conditions})
     ids = sorted({int(s) for d in samples.data.values() for s in d[4]})
     if len(ids) < 2:
-        raise InputError(f"{responses.source}: a population fit needs at least 2 subjects (the data have {len(ids)})")
-    subjects = dict(load_subjects() if subjects is None else subjects)
+        raise InputError(f"{samples.source}: a population fit needs at least 2 subjects (the data have {len(ids)})")
+    subjects = dict(subjects)
     model = result.structure.model
     protocol = model.default_protocol if protocol is None else protocol
     with jax.enable_x64(True):
@@ -286,12 +299,12 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
         # along them, one EM step from there; a plain EM step where the extrapolation fails
         x = np.concatenate([mu, np.log(tau), np.log(prob.inv_var)])
         # the extrapolated spreads kept within [1e-4 (the M-step's floor), 10] in u
-        lo_x = np.concatenate([np.full(n_mu, -np.inf), np.full(n_mu, math.log(1e-4)), np.full(len(prob.conds), -np.inf)])
-        hi_x = np.concatenate([np.full(n_mu, np.inf), np.full(n_mu, math.log(10.0)), np.full(len(prob.conds), np.inf)])
+        lo_x = np.concatenate([np.full(n_mu, -np.inf), np.full(n_mu, math.log(1e-4)), np.full(len(prob.keys), -np.inf)])
+        hi_x = np.concatenate([np.full(n_mu, np.inf), np.full(n_mu, math.log(10.0)), np.full(len(prob.keys), np.inf)])
         # no coordinate extrapolated further than 5 beyond the second step (in u and log 1/σ²), a spread
         # no further than a factor e² (a spread that is not zero, extrapolated to the floor, would stay
         # there: EM does not move a spread of zero)
-        step_max = np.concatenate([np.full(n_mu, 5.0), np.full(n_mu, 2.0), np.full(len(prob.conds), 5.0)])
+        step_max = np.concatenate([np.full(n_mu, 5.0), np.full(n_mu, 2.0), np.full(len(prob.keys), 5.0)])
         rejected = 0
         try:
             while it < max_iter:
@@ -386,7 +399,7 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
                                for i, s in enumerate(prob.ids)},
         independent_spread_u={k: float(np.std(u_ind[:, j], ddof=1)) for j, k in enumerate(names)},
         hierarchical_spread_u={k: float(np.std(uh[:, j], ddof=1)) for j, k in enumerate(names)},
-        noise_sd={c: float(1 / math.sqrt(v)) for c, v in zip(prob.conds, prob.inv_var)},
+        noise_sd={c: float(1 / math.sqrt(v)) for c, v in zip(prob.keys, prob.inv_var)},
         iterations=it, converged=converged, level=level, mu_u=mu, tau_u=tau, extrapolations_rejected=rejected,
     )
     if not converged:
