@@ -345,7 +345,8 @@ def _condition_means(table: Mapping) -> dict[str, float]:
 
 def calibrate(settings: SynthSettings = SynthSettings(), subjects: Mapping | None = None, *,
               targets: Mapping[str, float] = PAPER_INTRA_SUBJECT_CORA_MEAN, tolerance: float = 0.01,
-              max_iter: int = 30, scale_range: tuple[float, float] = (0.0, 8.0), log=None) -> SynthSettings:
+              max_iter: int = 30, scale_range: tuple[float, float] = (0.0, 8.0), log=None,
+              progress: bool = False) -> SynthSettings:
     """Settings whose ``trial_scale`` puts each condition's mean intra-subject CORA at ``targets``.
 
     Bisection on each condition's scale, all conditions at once (each generation is one batched
@@ -358,16 +359,37 @@ def calibrate(settings: SynthSettings = SynthSettings(), subjects: Mapping | Non
         return _condition_means(intra_subject_cora(generate(s, subjects).responses))
 
     scales = bisect_trial_scale(achieved, targets=targets, tolerance=tolerance, max_iter=max_iter,
-                                scale_range=scale_range, log=log, hint=" (change noise_sd or the trial variation)")
+                                scale_range=scale_range, log=log, progress=progress,
+                                hint=" (change noise_sd or the trial variation)")
     return dataclasses.replace(settings, trial_scale=scales)
 
 
 def bisect_trial_scale(achieved, *, targets: Mapping[str, float], tolerance: float, max_iter: int,
-                       scale_range: tuple[float, float], log=None, hint: str = "") -> dict[str, float]:
+                       scale_range: tuple[float, float], log=None, hint: str = "",
+                       progress: bool = False) -> dict[str, float]:
     """Each condition's trial-variation scale by bisection, all conditions at once, so that
     ``achieved(scales)`` ({condition: mean intra-subject CORA}, falling as a scale grows) is each
     target within ``tolerance``. Shared by both generators' calibrations. Raises InputError if a
-    target is out of reach inside ``scale_range`` or after ``max_iter`` steps."""
+    target is out of reach inside ``scale_range`` or after ``max_iter`` steps. ``progress``: a bar
+    (plain lines off a terminal) of the evaluations of ``achieved``, the bisection's cost (at most
+    2 + ``max_iter``; it usually stops well before)."""
+    from ._io import progress as progress_bar
+
+    bar = progress_bar(total=2 + max_iter, desc="calibration", unit="evaluation", enabled=progress, leave=False)
+    inner = achieved
+
+    def achieved(scales):  # noqa: F811 - the same, counted
+        out = inner(scales)
+        bar.update(1)
+        return out
+
+    try:
+        return _bisect(achieved, targets, tolerance, max_iter, scale_range, log, hint)
+    finally:
+        bar.close()
+
+
+def _bisect(achieved, targets, tolerance, max_iter, scale_range, log, hint) -> dict[str, float]:
     lo = {c: float(scale_range[0]) for c in CONDITIONS}
     hi = {c: float(scale_range[1]) for c in CONDITIONS}
     done: dict[str, float] = {}

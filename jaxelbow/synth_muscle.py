@@ -469,7 +469,8 @@ def _reference_y1() -> dict[str, float]:
 
 def calibrate(settings: MuscleSettings = MuscleSettings(), subjects: Mapping | None = None, *, n_seeds: int = 64,
               targets: Mapping[str, float] = PAPER_INTRA_SUBJECT_CORA_MEAN, tolerance: float = 0.01,
-              max_iter: int = 30, scale_range: tuple[float, float] = (0.0, 3.0), log=None) -> MuscleSettings:
+              max_iter: int = 30, scale_range: tuple[float, float] = (0.0, 3.0), log=None,
+              progress: bool = False) -> MuscleSettings:
     """Stage 2: each condition's ``trial_scale`` so that the mean intra-subject CORA, averaged over
     ``n_seeds`` seeds, is ``targets`` within ``tolerance`` (bisection, all conditions at once; the
     arms are built once). Raises InputError if a target is out of reach inside ``scale_range``."""
@@ -488,5 +489,5 @@ def calibrate(settings: MuscleSettings = MuscleSettings(), subjects: Mapping | N
         return {c: float(np.mean([p[c] for p in per])) for c in CONDITIONS}
 
     scales = bisect_trial_scale(achieved, targets=targets, tolerance=tolerance, max_iter=max_iter,
-                                scale_range=scale_range, log=log)
+                                scale_range=scale_range, log=log, progress=progress)
     return dataclasses.replace(settings, trial_scale=scales)

@@ -148,6 +148,34 @@ def test_select_command_bad_input_is_one_line(argv, needle, tmp_path, capsys):
     assert not (tmp_path / "o" / "selection.json").exists()
 
 
+@pytest.mark.parametrize("argv, needle", [
+    (["--n-subjects", "3"], "--n-subjects 3: the demonstration's population fit needs at least 5 occupants"),
+    (["--reference", "."], "--reference tests need --subjects-file"),
+    (["--channels", "neck_x"], "unknown channel 'neck_x'"),
+    (["--forearm-hand", "1.4", "0.1"], "--forearm-hand applies to the elbow"),
+    (["--female-share", "1.5"], "--female-share 1.5 must lie in [0, 1]"),
+])
+def test_body_population_fit_bad_input_is_one_line(argv, needle, tmp_path, capsys):
+    from jaxelbow.cli import main
+
+    assert main(["population", "--model", "body", "--fit", "--out", str(tmp_path / "o"), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+    assert not (tmp_path / "o" / "population_fit.json").exists()
+
+
+def test_body_subjects_file(tmp_path):
+    path = tmp_path / "subjects.csv"
+    path.write_text("subject,height_m,body_mass_kg,sex\n1,1.62,58,female\n2,1.85,90,male\n")
+    got = BODY.subjects_table(path)
+    assert got[1].female == 1.0 and got[2].height_m == 1.85 and got[2].female == 0.0
+    for text, msg in (("1,1.7,70,other\n", "sex='other'"), ("1,3.1,70,male\n", "height_m"),
+                      ("x,1.7,70,male\n", "subject='x' is not an integer"), ("1,1.7,70,male\n1,1.8,80,male\n", "subject 1 again")):
+        path.write_text("subject,height_m,body_mass_kg,sex\n" + text)
+        with pytest.raises(InputError, match=msg):
+            BODY.subjects_table(path)
+
+
 def test_channels_are_documented():
     from pathlib import Path
 

@@ -99,10 +99,13 @@ def test_test_mean_is_a_plausible_elbow_response():
     assert -70 < peaks[0] < -40 and -240 < peaks[3] < -150
 
 
-def test_pid_generator_calibrates_to_table_2():
-    """The PID generator's bisection meets its target on its own seed (one batched simulation per step)."""
+def test_pid_generator_calibrates_to_table_2(capsys):
+    """The PID generator's bisection meets its target on its own seed (one batched simulation per step),
+    and shows its progress (plain lines off a terminal: the evaluations done of at most 2 + max_iter)."""
     subjects = {i: s for i, s in load_subjects().items() if i <= 3}
-    s = synth.calibrate(synth.SynthSettings(seed=11), subjects, tolerance=0.03, max_iter=12)
+    s = synth.calibrate(synth.SynthSettings(seed=11), subjects, tolerance=0.03, max_iter=12, progress=True)
+    err = capsys.readouterr().err
+    assert "calibration" in err and "/14" in err, err
     got = {c: v["mean"].total for c, v in synth.intra_subject_cora(synth.generate(s, subjects).responses)
            ["by_condition"].items()}
     for c in CONDITIONS:

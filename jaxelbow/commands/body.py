@@ -113,7 +113,8 @@ def _register_select(sub) -> None:
     f.set_defaults(func=run_select, subjects=1)  # one virtual occupant in its demonstration
 
 
-NO_HELDOUT = "body test traces hold one trace per condition and channel: no second trial to hold out"
+NO_HELDOUT = ("the body's selection holds nothing out: one trace per condition and channel has no second trial "
+              "(and a split of several occupants' tests is not built)")
 
 
 def run_select(args) -> int:

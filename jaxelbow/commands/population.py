@@ -387,6 +387,9 @@ def _run_body_fit(args, out) -> int:
               comments=["SYNTHETIC data made by the body model (not people); generating: the value that made them"]
               if truth else ())
     print(_fit_table(h, truth is not None, truth=truth))
+    print("occupants (stature, mass, sex): " + "; ".join(
+        f"{s} {float(subjects[s].height_m):.2f} m {float(subjects[s].body_mass_kg):.0f} kg "
+        f"{'female' if float(subjects[s].female) >= 0.5 else 'male'}" for s in h.subjects))
     print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out}/population_fit.json, population_fit_subjects.csv")
     return 0
 

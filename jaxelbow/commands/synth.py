@@ -156,10 +156,10 @@ def _run(args: argparse.Namespace) -> int:
             print(f"calibrating the trial variation over {args.calibration_seeds} seeds from {args.seed} "
                   f"(tolerance {args.tolerance}) ...")
             settings = synth_muscle.calibrate(settings, n_seeds=args.calibration_seeds, tolerance=args.tolerance,
-                                              log=log)
+                                              log=log, progress=True)
         else:
             print(f"calibrating the trial variation (seed {args.seed}, tolerance {args.tolerance}) ...")
-            settings = synth.calibrate(settings, tolerance=args.tolerance, log=log)
+            settings = synth.calibrate(settings, tolerance=args.tolerance, log=log, progress=True)
     report = held_out = None
     if muscle:
         from .._io import progress as progress_bar

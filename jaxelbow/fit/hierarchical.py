@@ -117,7 +117,10 @@ class Hierarchical:
             "independent_intervals": {str(s): num(v) for s, v in self.independent_intervals.items()},
             "independent_spread_u": num(self.independent_spread_u),
             "hierarchical_spread_u": num(self.hierarchical_spread_u),
-            "noise_sd_m": num(self.noise_sd), "warnings": list(self.warnings),
+            # per segment in the SI unit of its channel (the elbow: per condition, m; the body: per condition
+            # and channel, "condition/channel": m, rad or N)
+            ("noise_sd_m" if all("/" not in k for k in self.noise_sd) else "noise_sd"): num(self.noise_sd),
+            "warnings": list(self.warnings),
         }
 
 
