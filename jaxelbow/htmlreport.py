@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from . import precision
 
 __all__ = ["build_report", "write_report"]
 
@@ -112,7 +113,6 @@ def _condition_figure(cond, ref, t, y, traces, label, model):
 def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
     """(HTML text, the recomputed scores ``{condition: {"cora": {...}, "iso18571": {...}}}``) of a
     fit.json of any registered model (its ``fit_setup`` rebuilds what was simulated)."""
-    import jax
 
     from .fit.report import file_sha256, read_fit_json, replay_params, replay_setup
     from .model import get_model
@@ -141,7 +141,7 @@ def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
     params = {c: replay_params(fit, c, fit_path) for c in conds}
     for c in conds:
         model.validate(params[c], protocol)
-    with jax.enable_x64(True):
+    with precision.analysis():
         for c in conds:
             y = {k: np.asarray(v, dtype=float) for k, v in model.simulate_channels(params[c], subject, protocol).items()}
             used = {ch.name: y[ch.name] for ch in refs[c].channels}

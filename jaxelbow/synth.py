@@ -40,6 +40,7 @@ import numpy as np
 
 from .errors import InputError, check_nonnegative, check_positive
 from .elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN, PRESETS
+from . import precision
 
 __all__ = [
     "structured_volunteers",
@@ -227,7 +228,6 @@ def generate(settings: SynthSettings = SynthSettings(), subjects: Mapping | None
 
     ``subjects``: ``{id: Subject}`` (default: Table 1 via :func:`jaxelbow.load_subjects`).
     """
-    import jax
     import jax.numpy as jnp
 
     from .elbow.anthropometry import Subject, load_subjects
@@ -243,7 +243,7 @@ def generate(settings: SynthSettings = SynthSettings(), subjects: Mapping | None
     fps = settings.frame_rate
     duration = round(math.ceil((1.0 + 2.0 / fps) * 10) / 10, 6)  # simulate past the last frame
     protocol = Protocol(duration=duration, dt=settings.sim_dt, output_dt=settings.sim_dt)
-    with jax.enable_x64(True):
+    with precision.analysis():
         params = ElbowParams(*(jnp.asarray([r[n] for r in truth], dtype=jnp.float64) for n in ElbowParams._fields
                                if n != "tau_max"))
         subj = Subject(jnp.asarray([float(subjects[r["subject"]].height_m) for r in truth]),
@@ -280,7 +280,6 @@ def structured_volunteers(values: Mapping[str, float], *, structure: str = "pape
     activation lag and no variation between subjects or trials, sampled as 30 frames/s video with a
     random frame phase per trace and Gaussian digitisation noise ``noise_sd`` [m]. The recovery case:
     a fit of that structure has a true answer, ``values``. Returns a ResponseSet."""
-    import jax
 
     from .dataset import ResponseSet
     from .elbow.model import ELBOW
@@ -299,7 +298,7 @@ def structured_volunteers(values: Mapping[str, float], *, structure: str = "pape
         raise InputError(f"{unknown[0]!r} is not a quantity of the {structure!r} structure; valid: {', '.join(names)}")
     duration = round(math.ceil((1.0 + 2.0 / frame_rate) * 10) / 10, 6)
     protocol = Protocol(duration=duration, dt=sim_dt, output_dt=sim_dt)
-    with jax.enable_x64(True):
+    with precision.analysis():
         params = st.params({k: float(v) for k, v in values.items()})
         y = np.asarray(ELBOW.simulate_channels(params, ELBOW.default_subject, protocol)["hand_y"], float)  # (C, T)
     if not np.isfinite(y).all():
@@ -323,7 +322,6 @@ def intra_subject_cora(responses, *, first: int = 1, second: int = 2) -> dict:
     not cover it: no extrapolation) and rated with :func:`jaxelbow.metrics.intra_subject_table`
     with the whole record as the CORA interval. Returns that function's dict.
     """
-    import jax
 
     from .metrics import CoraOptions, intra_subject_table
     from .metrics.corridors import resample_trace
@@ -335,7 +333,7 @@ def intra_subject_cora(responses, *, first: int = 1, second: int = 2) -> dict:
                       (grid, resample_trace(f"trial {second} of {key}", b, grid))]
     if not pairs:
         raise InputError(f"no subject has both trial {first} and trial {second} of a condition")
-    with jax.enable_x64(True):
+    with precision.analysis():
         return intra_subject_table(pairs, dt=INTRA_GRID_DT, options=CoraOptions(T_MIN=0.0, T_MAX=INTRA_T_END))
 
 

@@ -40,6 +40,7 @@ import numpy as np
 
 from .elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN
 from .errors import InputError, check_nonnegative, check_positive
+from . import precision
 
 __all__ = ["MuscleSettings", "generate", "calibrate", "calibrate_response", "calibration_report",
            "reference_peaks", "GENERATOR", "TRUTH_FILE", "RESPONSE_KNOBS"]
@@ -343,12 +344,11 @@ def generate(settings: MuscleSettings = MuscleSettings(), subjects: Mapping | No
 def reference_peaks() -> dict[str, tuple[float, float]]:
     """{condition: (peak hand drop [m], time of the peak [s])} of the paper's model: its Table 3
     parameters on the average subject, simulated by jaxelbow (docs/model.md §6)."""
-    import jax
 
     from .elbow.rollout import simulate
 
     out = {}
-    with jax.enable_x64(True):
+    with precision.analysis():
         for c in CONDITIONS:
             y = np.asarray(simulate(c, save="hand"), dtype=float)
             i = int(np.argmin(y))
@@ -459,11 +459,10 @@ def calibrate_response(settings: MuscleSettings = MuscleSettings(), *, reference
 
 
 def _reference_y1() -> dict[str, float]:
-    import jax
 
     from .elbow.rollout import simulate
 
-    with jax.enable_x64(True):
+    with precision.analysis():
         return {c: float(np.asarray(simulate(c, save="hand"))[1000]) for c in CONDITIONS}
 
 

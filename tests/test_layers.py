@@ -20,7 +20,7 @@ ROOT = Path(jaxelbow.__file__).parent
 #: layer -> module prefixes under jaxelbow (the longest matching prefix decides)
 LAYERS = {
     "core": ("errors", "_io", "_fastmath", "_mjx", "_export_cache", "resources", "control", "integrate", "execution",
-             "loop", "model", "structure", "sampling", "metrics", "cfc", "lsdyna", "wpd", "testdata"),
+             "loop", "model", "structure", "sampling", "metrics", "cfc", "lsdyna", "wpd", "testdata", "precision"),
     "models": ("elbow", "body"),
     "data": ("dataset", "isomme", "readers", "reference", "arclength", "synth", "synth_muscle"),
     "fit": ("fit", "sweep"),

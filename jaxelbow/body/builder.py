@@ -79,6 +79,7 @@ from .anthropometry import (
     segments_and_dimensions,
     validate_body_subject,
 )
+from .. import precision
 
 __all__ = [
     "DOF_NAMES",
@@ -203,7 +204,7 @@ def _numeric_layout(subject: BodySubject) -> dict:
     # concrete numbers even when a plant is first built inside a jit trace
     # (one compiled program instead of a few hundred operations dispatched one by one: 1 s less
     # in every command that builds a body model)
-    with jax.enable_x64(True), jax.ensure_compile_time_eval():
+    with precision.analysis(), jax.ensure_compile_time_eval():
         lay = _jit_layout()(BodySubject(*(jnp.asarray(float(x), jnp.float64) for x in subject)))
         return jax.tree_util.tree_map(lambda a: np.asarray(a, dtype=np.float64), lay)
 

@@ -25,6 +25,7 @@ from ..lsdyna import (CONVERSIONS, conversion_comments, damping_curve, define_cu
                       parameter, wrap_comments)
 from .controller import GROUPS
 from .passive import JOINTS, load_passive, passive_moment
+from .. import precision
 
 __all__ = ["lsdyna_fragment", "GROUP_CODES"]
 
@@ -46,10 +47,9 @@ def _grid(lo: float, hi: float, w: float) -> np.ndarray:
 
 def lsdyna_fragment(params, *, label: str = "", lcid0: int = 9100, jsid0: int = 9100) -> str:
     """The keyword text (module docstring) for ``params`` (:class:`~jaxelbow.body.controller.BodyParams`)."""
-    import jax
 
     dofs = tuple(f"{j}_{a}" for j, axes in JOINTS.items() for a in axes)
-    with jax.enable_x64(True):  # the table's numbers as written, not float32-rounded
+    with precision.analysis():  # the table's numbers as written, not float32-rounded
         pas = load_passive(order=dofs)
     k_scale, c_scale = float(params.stiffness_scale), float(params.damping_scale)
     lines = [
@@ -88,7 +88,7 @@ def lsdyna_fragment(params, *, label: str = "", lcid0: int = 9100, jsid0: int = 
             v = float(getattr(params, f"{p}_{g}")) * CONVERSIONS[unit][1]
             lines.append(parameter("R", f"j{'dl' if p == 'latency' else p}{code}", v))
     lines += [parameter("R", "jwhead", float(params.w_head)), parameter("R", "jwtorso", float(params.w_torso))]
-    with jax.enable_x64(True):
+    with precision.analysis():
         for k, dof in enumerate(dofs):
             lo, hi, w = float(pas.rom_lo[k]), float(pas.rom_hi[k]), float(pas.end_width[k])
             q = _grid(lo, hi, w)

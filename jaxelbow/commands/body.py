@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
+from .. import precision
 
 ORDER = 80
 
@@ -444,7 +445,6 @@ def run_fit(args) -> int:
 
 
 def _plot_fit(path, result, refs, subject, protocol, channels, synthetic) -> None:
-    import jax
     import jax.numpy as jnp
     import matplotlib
 
@@ -458,7 +458,7 @@ def _plot_fit(path, result, refs, subject, protocol, channels, synthetic) -> Non
 
     conds = list(refs)
     P = BodyParams(*(jnp.asarray([float(getattr(result.params[c], f)) for c in conds]) for f in BodyParams._fields))
-    with jax.enable_x64(False):
+    with precision.batch():
         y = {k: np.asarray(v) for k, v in BODY.simulate_channels(P, subject, protocol).items()}
     t = np.asarray(protocol.times()) * 1e3
     fig, axes = plt.subplots(len(conds), len(channels), figsize=(4.2 * len(channels), 3.2 * len(conds)),
@@ -561,7 +561,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_jerk(args, subject) -> int:
     """The elbow jerk test on the whole body: the elbow's conditions, ``jaxelbow simulate``'s summary."""
-    import jax
     import numpy as np
 
     from ..elbow.presets import CONDITIONS
@@ -582,7 +581,7 @@ def _run_jerk(args, subject) -> int:
     params = preset(condition)
     if args.passive:
         params = params._replace(kp=0.0, ki=0.0, kd=0.0)
-    with jax.enable_x64(True):  # one run in float64, as jaxelbow simulate
+    with precision.analysis():  # one run in float64, as jaxelbow simulate
         out = simulate_jerk(params, subject, "elbow-jerk")
         out = type(out)(*(np.asarray(x) for x in out))
     res = summarize_jerk(out)

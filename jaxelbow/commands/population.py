@@ -9,6 +9,7 @@ import json
 import numpy as np
 
 from ..errors import InputError
+from .. import precision
 
 ORDER = 45
 
@@ -190,7 +191,6 @@ def run(args: argparse.Namespace) -> int:
 def _run_fit(args, out) -> int:
     """``population --fit``: the hierarchical inter-subject fit (jaxelbow.fit.hierarchical)."""
     import sys
-    import jax
 
     from ..dataset import condition_corridors, is_synthetic
     from ..elbow.model import ELBOW
@@ -225,7 +225,7 @@ def _run_fit(args, out) -> int:
         raise InputError(f"{src}: subject {unknown[0]} has no anthropometry in data/subjects.csv (Table 1); a "
                          "population fit simulates each subject with its own")
     progress = not args.no_progress
-    with jax.enable_x64(True):
+    with precision.analysis():
         targets = references_from_responses(responses, ELBOW.default_protocol, conditions=args.conditions)
         structure = make_structure(ELBOW, "paper", tuple(targets))
         print(f"pooled fit ({structure.name} structure, {args.starts} starts) to seed the population fit, data {src}"
@@ -397,7 +397,6 @@ def _run_body_fit(args, out) -> int:
 def _predicted_population(h, pooled, seed, n: int = 200) -> dict:
     """Corridors of ``n`` virtual subjects drawn from the fitted population (u ~ N(mu, tau^2), the
     data subjects' anthropometry in turn): {condition: {"predicted": Corridor}}."""
-    import jax
     import jax.numpy as jnp
 
     from ..dataset import ResponseSet, condition_corridors
@@ -416,7 +415,7 @@ def _predicted_population(h, pooled, seed, n: int = 200) -> dict:
     subj = Subject(jnp.asarray([float(subjects[ids[i % len(ids)]].height_m) for i in range(n)])[:, None],
                    jnp.asarray([float(subjects[ids[i % len(ids)]].forearm_hand_kg) for i in range(n)])[:, None])
     protocol = ELBOW.default_protocol
-    with jax.enable_x64(True):
+    with precision.analysis():
         y = np.asarray(ELBOW.simulate_channels(st.params(vals), subj, protocol)["hand_y"], float)  # (n, C, T)
     t = np.arange(y.shape[-1]) * protocol.output_dt
     traces = {(i + 1, c, 1): (t, y[i, j]) for i in range(n) for j, c in enumerate(st.conditions)}

@@ -34,6 +34,7 @@ import math
 import sys
 
 from ..errors import InputError
+from .. import precision
 
 ORDER = 20
 
@@ -196,9 +197,8 @@ def _reference(args, grid, interval, opts):
 
 
 def run(args: argparse.Namespace) -> int:
-    import jax
 
-    with jax.enable_x64(True):  # full-precision ratings, without changing the process-wide setting
+    with precision.analysis():  # full-precision ratings, without changing the process-wide setting
         return _run(args)
 
 

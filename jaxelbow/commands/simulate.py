@@ -9,6 +9,7 @@ import sys
 from ..errors import InputError
 from ._common import (add_protocol_args, add_subject_args, check_figure_path, check_isomme_dir, check_output_path,
                       grid_decimals, param_units_help, parse_assignments, protocol_from_args, subject_from_args)
+from .. import precision
 
 ORDER = 10
 
@@ -89,9 +90,8 @@ def plot_trajectory(path, traj, title: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import jax
 
-    with jax.enable_x64(True):  # a single simulation in float64, without changing the process-wide setting
+    with precision.analysis():  # a single simulation in float64, without changing the process-wide setting
         return _run(args)
 
 

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from ..errors import InputError
+from .. import precision
 
 ORDER = 40
 
@@ -79,9 +80,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_input_paths(("--settings", getattr(args, "settings", None)))  # before JAX: answered at once
     check_output_dir(args.out, "--out")
-    import jax
 
-    with jax.enable_x64(True):
+    with precision.analysis():
         return _run(args)
 
 

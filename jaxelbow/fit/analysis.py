@@ -30,6 +30,7 @@ from ..errors import InputError
 from ..metrics import SoftCoraOptions
 from ..reference import Reference, score
 from .optimize import FitResult, score_exact
+from .. import precision
 
 __all__ = ["sensitivity", "identifiability", "COLLINEAR"]
 
@@ -68,7 +69,7 @@ def sensitivity(result: FitResult, references: Mapping[str, Reference], *, subje
     protocol = model.default_protocol if protocol is None else protocol
     FIT_PARAMS = _check_params(model, params)
     out = {}
-    with jax.enable_x64(True):
+    with precision.analysis():
         for c, p in result.params.items():
             ref = references[c].with_mode("mean")
             first = ref.channels[0].name
@@ -140,7 +141,7 @@ def identifiability(result: FitResult, references: Mapping[str, Reference], *, s
     FIT_PARAMS = _check_params(model, params)
     free = [q.name for q in st.free_quantities]
     conds = st.conditions
-    with jax.enable_x64(True):
+    with precision.analysis():
         refs = {c: references[c] for c in conds}
 
         def misfit(y, c, j=None):  # simulated minus test mean on the reference grid, channels stacked

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import jax
 import numpy as np
 
 from .optimize import FitResult
+from .. import precision
 
 __all__ = ["plot_fit"]
 
@@ -21,7 +21,7 @@ def plot_fit(path, result: FitResult, references, *, subject=None, protocol=None
     protocol = model.default_protocol if protocol is None else protocol
     sims = {}
     t = np.asarray(model.output_times(protocol), float)
-    with jax.enable_x64(True):
+    with precision.analysis():
         for c, p in result.params.items():
             first = references[c].channels[0].name
             sims[c] = (t, np.asarray(model.simulate_channels(p, subject, protocol)[first]))

@@ -59,6 +59,7 @@ from ..errors import InputError
 from .optimize import FitResult
 from .transforms import to_bounded
 from .uncertainty import LEVEL, _lm, _unconstrained
+from .. import precision
 
 __all__ = ["Hierarchical", "hierarchical_fit", "hierarchical_fit_samples", "population_volunteers"]
 
@@ -246,7 +247,7 @@ def hierarchical_fit_samples(result: FitResult, samples, subjects: Mapping, *, p
     subjects = dict(subjects)
     model = result.structure.model
     protocol = model.default_protocol if protocol is None else protocol
-    with jax.enable_x64(True):
+    with precision.analysis():
         prob = _SubjectsProblem(result, samples, subjects, protocol)
         names, bnds = prob.free, prob.bounds
         S = len(prob.ids)
@@ -468,7 +469,7 @@ def population_volunteers(mean: Mapping[str, float], spread_u: Mapping[str, floa
     protocol = Protocol(duration=duration, dt=sim_dt, output_dt=sim_dt)
     values = {}
     traces = {}
-    with jax.enable_x64(True):
+    with precision.analysis():
         for s in range(1, n_subjects + 1):
             v = {}
             for k in mean:

@@ -28,6 +28,7 @@ from ..model import missing_members
 from ..reference import MODES, Reference, iso_score, score
 from ..structure import Structure
 from .transforms import to_bounded, to_unconstrained
+from .. import precision
 
 __all__ = ["FitResult", "fit", "score_exact"]
 
@@ -52,7 +53,7 @@ class FitResult:
 def score_exact(references: Mapping[str, Reference], condition: str, y) -> CoraRating:
     """Exact CORA (float64) of simulated responses ``y`` (B, n_outputs), or ``{channel: (B,
     n_outputs)}``, against the condition's reference."""
-    with jax.enable_x64(True):
+    with precision.analysis():
         y = {k: np.asarray(v, np.float64) for k, v in y.items()} if isinstance(y, Mapping) else np.asarray(y, np.float64)
         r = score(references[condition], y, "exact")
         return CoraRating(*(np.asarray(v, dtype=float) for v in r))
@@ -231,7 +232,7 @@ def fit(
 
     # exact CORA of every start's best iterate; the winner by exact mean CORA
     finite = np.isfinite(best_loss)
-    with jax.enable_x64(True):
+    with precision.analysis():
         ub = jnp.asarray(best_u, jnp.float64)
         vals = values_of(ub)
         y = {k: np.asarray(v) for k, v in channels(structure.params(vals)).items()}

@@ -33,6 +33,7 @@ from ..errors import InputError
 from .optimize import FitResult
 from .transforms import to_bounded
 from .uncertainty import Samples, Uncertainty, _inverse, _Problem, _unconstrained
+from .. import precision
 
 __all__ = ["nuts", "RHAT_MAX"]
 
@@ -63,7 +64,7 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
     t0 = time.perf_counter()
-    with jax.enable_x64(True):
+    with precision.analysis():
         prob = _Problem(result, samples, subject, protocol)
         free, bounds = prob.free, prob.bounds
         if laplace_result.u_map is not None and laplace_result.covariance is not None:

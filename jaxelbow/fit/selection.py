@@ -26,6 +26,7 @@ from ..errors import InputError
 from .optimize import fit
 from ..structure import make_structure
 from .uncertainty import AUTOCORRELATED, Samples, laplace, predictive_nll, samples_from_responses
+from .. import precision
 
 __all__ = ["compare", "compare_responses", "HeldOut", "CANDIDATES", "format_selection"]
 
@@ -94,7 +95,6 @@ def compare(refs: Mapping, samples: Samples, model, candidates: Sequence[str], *
     likelihood of ``samples`` (k = the free quantities + one noise SD per segment), and where
     ``heldout`` is given fitted to its part and scored on the rest (else the held-out entries are
     None). ``report(label, stage)`` is called before each fit (a progress line)."""
-    import jax
 
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
@@ -132,7 +132,7 @@ def compare(refs: Mapping, samples: Samples, model, candidates: Sequence[str], *
                 report(name, heldout.what)
             r1 = fit(heldout.fit_refs, st, **kw)
             u1 = laplace(r1, heldout.fit_samples, subject=subject, protocol=protocol, profile_points=0)
-            with jax.enable_x64(True):
+            with precision.analysis():
                 cora2, iso2 = _scores(r1, heldout.test_refs, subject, protocol)
             nlpd = predictive_nll(r1, u1.map_values, heldout.test_samples, u1.noise_sd, subject=subject,
                                   protocol=protocol)

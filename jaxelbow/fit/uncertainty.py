@@ -50,6 +50,7 @@ import numpy as np
 from ..errors import InputError
 from .optimize import FitResult, _inset
 from .transforms import to_bounded, to_unconstrained
+from .. import precision
 
 __all__ = ["Samples", "samples_from_responses", "samples_from_traces", "laplace", "predictive_nll", "Uncertainty", "LEVEL",
            "CORRELATED"]
@@ -400,7 +401,7 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
 
     z = float(norm.ppf((1 + level) / 2))
     chi2 = float(_chi2.ppf(level, 1))
-    with jax.enable_x64(True):
+    with precision.analysis():
         prob = _Problem(result, samples, subject, protocol)
         free, bounds = prob.free, prob.bounds
         u0 = _unconstrained(result.values, free, bounds)
@@ -557,7 +558,7 @@ def predictive_nll(result: FitResult, values: Mapping[str, float], samples: Samp
     model = result.structure.model
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
-    with jax.enable_x64(True):
+    with precision.analysis():
         prob = _Problem(result, samples, subject, protocol)
         u = _unconstrained(values, prob.free, prob.bounds)
         r = np.asarray(prob.residual(jnp.asarray(u)))

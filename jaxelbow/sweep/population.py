@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from .. import precision
 
 __all__ = ["PopulationOptions", "first_order_shares", "run_population", "plot_population", "plot_body_population",
            "write_body_corridors"]
@@ -127,7 +128,7 @@ def run_population(conditions, opts: PopulationOptions = PopulationOptions(), re
             parts = []
             for i in range(0, 3 * n, block):
                 idx = np.minimum(np.arange(i, i + block), 3 * n - 1)  # the last block padded with the last run
-                with jax.enable_x64(False):
+                with precision.batch():
                     out = m.simulate_channels(jax.tree.map(lambda a: a[idx], P), jax.tree.map(lambda a: a[idx], S), protocol)
                     parts.append({k: np.asarray(out[k], float)[: min(block, 3 * n - i)] for k in keep})
                 bar.update(min(block, 3 * n - i))
@@ -170,13 +171,12 @@ def _score(reference, predicted) -> float:
     """Exact CORA (float64) of the predicted means (``{channel: Corridor}``) against the test: its
     corridor bands where every channel has them (the elbow's test corridors), else its mean traces
     (the body's digitised test traces), channels combined with the reference's weights."""
-    import jax
 
     from ..reference import score
 
     mode = "corridors" if all(ch.corridor is not None for ch in reference.channels) else "mean"
     response = {ch.name: np.asarray(predicted[ch.name].mean, np.float64)[None] for ch in reference.channels}
-    with jax.enable_x64(True):
+    with precision.analysis():
         return float(score(reference.with_mode(mode), response).total[0])
 
 

@@ -49,6 +49,7 @@ from .._io import atomic_path, atomic_write
 from ..errors import InputError
 from ..model import column_name
 from .spec import SweepSpec, condition_params, design_points
+from .. import precision
 
 __all__ = ["run_sweep", "SweepResult", "param_columns", "CORA_COLUMNS", "ISO_COLUMNS", "compute_chunk",
            "KernelConfig", "connect_scheduler", "local_cluster", "worker_compiles"]
@@ -143,9 +144,8 @@ def compute_chunk(cfg: KernelConfig, params, subject, x=None, bands=None, shardi
     """Run G stacked chunks: ``params``/``subject`` leaves (G, rows) float32, ``x`` (G, n), ``bands``
     (4, G, n) in mm. Returns numpy arrays with leading (G, rows) and stage timings. The same
     function runs in the serial loop, over sharded devices, and inside a Dask worker."""
-    import jax
 
-    with jax.enable_x64(False):  # the same float32 program whatever the caller's global setting
+    with precision.batch():  # the same float32 program whatever the caller's global setting
         return _compute_chunk(cfg, params, subject, x, bands, sharding)
 
 
@@ -177,12 +177,11 @@ def _compute_chunk(cfg, params, subject, x, bands, sharding):
 def _score_host(res: dict, conds, ref) -> None:
     """Exact CORA (float64, on the host) of each group's rows against its condition's multi-channel
     reference (body test traces), into ``res["cora"]`` as the fused scorer would leave it: (G, rows)."""
-    import jax
 
     from ..reference import score
 
     per = []
-    with jax.enable_x64(True):
+    with precision.analysis():
         for g, cond in enumerate(conds):
             r = ref[cond]
             fin = res["finite"][g]
