@@ -311,6 +311,33 @@ def _pick(test: Test, channel: str | None) -> Channel:
     return ch
 
 
+def _mapped_tests(folder: Path, mapping, t0: float, conditions=None):
+    """Each test of ``folder`` with its (subject, condition, trial) from the mapping CSV (default
+    ``folder/mapping.csv``): one line where a test is missing from the mapping, a name repeats, or
+    the mapping names a test the folder lacks (checked after the last test)."""
+    tests = find_tests(folder)
+    map_path = Path(mapping) if mapping is not None else (folder / "mapping.csv")
+    if mapping is None and not map_path.is_file():
+        raise InputError(f"{folder}: no mapping.csv in the folder; give --mapping FILE "
+                         "(columns test,subject,condition,trial)")
+    if not math.isfinite(t0):
+        raise InputError(f"--t0 {t0!r} must be finite")
+    table = read_mapping(map_path, conditions)
+    seen: dict = {}
+    for tdir in tests:
+        test = read_test(tdir)
+        if test.name in seen:
+            raise InputError(f"{tdir}: test {test.name!r} again (also in {seen[test.name]}); the mapping names tests "
+                             "by their .mme file, so each must be unique")
+        seen[test.name] = tdir
+        if test.name not in table:
+            raise InputError(f"{map_path}: test {test.name!r} ({tdir}) is not in the mapping")
+        yield test, table[test.name]
+    extra = sorted(set(table) - set(seen))
+    if extra:
+        raise InputError(f"{map_path}: test {extra[0]!r} is in the mapping but not in {folder}")
+
+
 def responses_from_isomme(folder, *, mapping=None, channel: str | None = None, t0: float = 0.0,
                           cfc: float | None = None, scale: float = 1.0, source: str | None = None):
     """A ResponseSet of hand displacements from a folder of ISO-MME tests (module docstring).
@@ -323,27 +350,8 @@ def responses_from_isomme(folder, *, mapping=None, channel: str | None = None, t
     from .cfc import cfc_filter
     from .dataset import ResponseSet
 
-    folder = Path(folder)
-    tests = find_tests(folder)
-    map_path = Path(mapping) if mapping is not None else (folder / "mapping.csv")
-    if mapping is None and not map_path.is_file():
-        raise InputError(f"{folder}: no mapping.csv in the folder; give --mapping FILE "
-                         "(columns test,subject,condition,trial)")
-    if not math.isfinite(t0):
-        raise InputError(f"--t0 {t0!r} must be finite")
-    table = read_mapping(map_path)
     traces = {}
-    names = set()
-    seen: dict = {}
-    for tdir in tests:
-        test = read_test(tdir)
-        if test.name in seen:
-            raise InputError(f"{tdir}: test {test.name!r} again (also in {seen[test.name]}); the mapping names tests "
-                             "by their .mme file, so each must be unique")
-        seen[test.name] = tdir
-        names.add(test.name)
-        if test.name not in table:
-            raise InputError(f"{map_path}: test {test.name!r} ({tdir}) is not in the mapping")
+    for test, key in _mapped_tests(Path(folder), mapping, t0):
         ch = _pick(test, channel)
         if len(ch.code) != 16:
             raise InputError(f"{ch.path}: channel code {ch.code!r} is not a 16-character ISO-MME code")
@@ -356,10 +364,7 @@ def responses_from_isomme(folder, *, mapping=None, channel: str | None = None, t
             raise InputError(f"{ch.path}: channel {ch.code}: unit {ch.unit!r} is not a length")
         if cfc is not None:
             values = cfc_filter(values, ch.dt, cfc, where=f"{ch.path}: channel {ch.code}")
-        traces[table[test.name]] = (ch.time - t0, -scale * values)
-    extra = sorted(set(table) - names)
-    if extra:
-        raise InputError(f"{map_path}: test {extra[0]!r} is in the mapping but not in {folder}")
+        traces[key] = (ch.time - t0, -scale * values)
     return ResponseSet.from_traces(traces, source or str(folder))
 
 
@@ -414,27 +419,10 @@ def traces_from_isomme(folder, channels: Sequence[str], *, mapping=None, codes: 
     for name in list(codes) + list(channels):
         if name not in BODY_ISO_CHANNELS:
             raise InputError(f"--channel {name}: not a whole-body channel; valid: {', '.join(BODY_ISO_CHANNELS)}")
-    if not math.isfinite(t0):
-        raise InputError(f"--t0 {t0!r} must be finite")
-    tests = find_tests(folder)
-    map_path = Path(mapping) if mapping is not None else (folder / "mapping.csv")
-    if mapping is None and not map_path.is_file():
-        raise InputError(f"{folder}: no mapping.csv in the folder; give --mapping FILE "
-                         "(columns test,subject,condition,trial)")
     from .body.controller import BODY_CONDITIONS
 
-    table = read_mapping(map_path, BODY_CONDITIONS)
     by_cond: dict = {}
-    seen: dict = {}
-    for tdir in tests:
-        test = read_test(tdir)
-        if test.name in seen:
-            raise InputError(f"{tdir}: test {test.name!r} again (also in {seen[test.name]}); the mapping names tests "
-                             "by their .mme file, so each must be unique")
-        seen[test.name] = tdir
-        if test.name not in table:
-            raise InputError(f"{map_path}: test {test.name!r} ({tdir}) is not in the mapping")
-        subject, cond, trial = table[test.name]
+    for test, (subject, cond, trial) in _mapped_tests(folder, mapping, t0, BODY_CONDITIONS):
         got = {}
         for name in channels:
             spec = BODY_ISO_CHANNELS[name]
@@ -447,9 +435,6 @@ def traces_from_isomme(folder, channels: Sequence[str], *, mapping=None, codes: 
                 values = cfc_filter(values, ch.dt, cfc, where=f"{ch.path}: channel {ch.code}")
             got[name] = (ch.time - t0, spec[3] * values)
         by_cond.setdefault(cond, []).append((subject, trial, got))
-    extra = sorted(set(table) - set(seen))
-    if extra:
-        raise InputError(f"{map_path}: test {extra[0]!r} is in the mapping but not in {folder}")
     traces, sds = {}, {}
     trials = {cond: {name: [(subject, trial, *got[name]) for subject, trial, got in runs] for name in channels}
               for cond, runs in by_cond.items()}

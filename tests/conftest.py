@@ -12,9 +12,10 @@ jax.config.update("jax_enable_x64", True)
 # the workers in collection order (`--no-loadscope-reorder`, pyproject.toml), and a long file left
 # for last would run alone on one worker. The order comes from the `--durations` list that every run
 # prints at its end (pyproject.toml); a file not listed keeps its place.
-_LONGEST_FIRST = ("test_uncertainty.py", "test_hierarchical.py", "test_body_mjx.py", "test_body_rollout.py",
-                  "test_fit.py", "test_install.py", "test_population_fit_cli.py", "test_baselines.py",
-                  "test_body_jerk.py", "test_body_sweep.py", "test_body_fit.py")
+_LONGEST_FIRST = ("test_uncertainty.py", "test_hierarchical.py", "test_body_fit.py", "test_body_posterior.py",
+                  "test_body_mjx.py", "test_body_rollout.py", "test_fit.py", "test_install.py",
+                  "test_population_fit_cli.py", "test_baselines.py", "test_body_report.py", "test_body_jerk.py",
+                  "test_body_sweep.py")
 
 
 def pytest_collection_modifyitems(session, config, items):

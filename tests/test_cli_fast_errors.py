@@ -13,6 +13,10 @@ CASES = [
     (["fit", "--starts", "0", "--out", "{tmp}/o"], "--starts 0 must be >= 1"),  # one line, no progress line before it
     (["select", "--data", "{tmp}/nope"], "--data {tmp}/nope: no such file or folder"),
     (["population", "--reference", "{tmp}/nope"], "--reference {tmp}/nope: no such file or folder"),
+    (["population", "--model", "body", "--fit", "--reference", "{tmp}", "--subjects-file", "{tmp}/s.csv"],
+     "--subjects-file {tmp}/s.csv: no such file or folder"),
+    (["select", "--model", "body", "--data", "{tmp}/nope.csv"], "--data {tmp}/nope.csv: no such file or folder"),
+    (["body", "fit", "--data", "{tmp}", "--mapping", "{tmp}/m.csv"], "--mapping {tmp}/m.csv: no such file"),
     (["report", "--fit", "{tmp}/nope.json", "--out", "{tmp}/r.html"], "--fit {tmp}/nope.json: no such file or folder"),
     (["body", "fit", "--data", "{tmp}/nope.csv"], "--data {tmp}/nope.csv: no such file or folder"),
     (["fit", "--model", "body", "--data", "{tmp}/nope.csv"], "jaxelbow body: error: --data {tmp}/nope.csv: no such file"),

@@ -249,7 +249,7 @@ def test_model_selection_of_a_third_model_without_a_held_out_trial():
     """The shared model selection on one noisy SYNTHETIC knee trace per condition (made with a 30 ms
     latency in the unaware condition): the structure that frees the latency wins on BIC, there is no
     held-out split (each row says None), and the table says why."""
-    from jaxelbow.fit.selection import compare, format_selection
+    from jaxelbow.fit.selection import compare_references, format_selection
     from jaxelbow.fit.uncertainty import samples_from_traces
 
     protocol = KNEE.default_protocol
@@ -260,7 +260,7 @@ def test_model_selection_of_a_third_model_without_a_held_out_trial():
     ys = np.interp(ts, t, y) + np.random.default_rng(1).normal(0.0, 2e-4, ts.size)
     traces = {"unaware": {"ankle_x": (ts, ys)}}
     refs = {"unaware": reference_from_trace("unaware", ts, ys, protocol, channel="ankle_x", source="SYNTHETIC knee")}
-    rows = compare(refs, samples_from_traces(traces, refs), KNEE, ("gain", "gain+delay"), protocol=protocol,
+    rows = compare_references(refs, samples_from_traces(traces, refs), KNEE, ("gain", "gain+delay"), protocol=protocol,
                    starts=2, max_steps=80, progress=False)
     by = {r["structure"]: r for r in rows}
     assert by["gain"]["free"] == 1 and by["gain+delay"]["free"] == 2 and by["gain"]["parameters"] == 2

@@ -190,10 +190,10 @@ def test_extension_structures_set_what_they_name():
 def test_model_selection_prefers_the_generating_structure():
     """Data from the paper structure (one condition, 3 subjects): the free structure, which adds a
     separate flexion damping the truth does not have, scores no better held out and loses on BIC."""
-    from jaxelbow.fit.selection import compare_responses, format_selection
+    from jaxelbow.fit.selection import compare, format_selection
 
     data = structured_volunteers(TRUTH, n_subjects=3, seed=5).subset(conditions=["closed_eye_tensed"])
-    rows = compare_responses(data, ELBOW, ("paper", "free"), starts=2, max_steps=40, progress=False)
+    rows = compare(data, ELBOW, ("paper", "free"), starts=2, max_steps=40, progress=False)
     by = {r["structure"]: r for r in rows}
     assert by["paper"]["free"] == 5 and by["free"]["free"] == 6
     assert by["paper"]["delta_bic"] == 0 < by["free"]["delta_bic"]
@@ -204,10 +204,10 @@ def test_model_selection_prefers_the_generating_structure():
     text = format_selection(rows)
     assert text.splitlines()[0].split()[:3] == ["structure", "free", "CORA"] and "held-out" in text
     with pytest.raises(je.InputError, match="unknown structure 'nope'"):
-        compare_responses(data, ELBOW, ("nope",), progress=False)
+        compare(data, ELBOW, ("nope",), progress=False)
     with pytest.raises(je.InputError, match="no trial 2"):
         only_first = je.dataset.ResponseSet.from_traces({k: v for k, v in data.items() if k[2] == 1})
-        compare_responses(only_first, ELBOW, ("paper",), progress=False)
+        compare(only_first, ELBOW, ("paper",), progress=False)
 
 
 def test_nuts_agrees_with_laplace_where_identified_and_not_where_the_profile_is_flat():

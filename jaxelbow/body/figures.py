@@ -42,8 +42,9 @@ def stick_views(out) -> tuple[str, ...]:
     combined manoeuvre both."""
     head = np.asarray(out.points)[:, 0] * 1e3
     fwd, lat = float(np.ptp(head[:, 0])), float(np.ptp(head[:, 1]))
-    big = max(fwd, lat, 1e-9)
-    return tuple(v for v, r in (("sagittal", fwd), ("frontal", lat)) if r >= VIEW_SHARE * big)
+    if max(fwd, lat) <= 1e-9:  # no motion (a run without load): the side view
+        return ("sagittal",)
+    return tuple(v for v, r in (("sagittal", fwd), ("frontal", lat)) if r >= VIEW_SHARE * max(fwd, lat))
 
 # indices into BodyOutputs.stick: 0..14 segment origins (SEGMENTS order), then STICK_SITES
 _SEG = {s: i for i, s in enumerate(("pelvis", "abdomen", "thorax", "neck", "head", "upper_arm_r", "forearm_hand_r",

@@ -283,7 +283,8 @@ def add_isomme_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("ISO-MME test data (when the data path is a folder of ISO-MME tests)")
     g.add_argument("--mapping", metavar="CSV", help="which test is which: columns test,subject,condition,trial "
                    "(default: mapping.csv in the folder)")
-    g.add_argument("--channel", metavar="CODE", help="the channel code to read (required when a test holds several)")
+    g.add_argument("--channel", metavar="CODE", help="the channel code to read (required when a test holds several; "
+                   "population --model body --fit: NAME=CODE per body channel, comma-separated)")
     g.add_argument("--point", default="grip", help="grip | wrist: the hand point the channel measures (default grip; "
                    "wrist data are scaled to the grip by the model's radius ratio)")
     g.add_argument("--t0", type=float, default=None, metavar="S",

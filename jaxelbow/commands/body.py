@@ -137,7 +137,7 @@ def run_select(args) -> int:
     subject, protocol, traces, truth, source, reader = _body_traces(args, conditions, channels, sc)
     from ..body.data import SYNTHETIC_TRUTH, write_body_traces
     from ..fit.report import file_sha256, provenance, write_json
-    from ..fit.selection import compare, format_selection
+    from ..fit.selection import compare_references, format_selection
     from ..reference import references_from_traces as trace_references
     from ..fit.uncertainty import samples_from_traces
     from .select import write_selection_csv
@@ -151,7 +151,7 @@ def run_select(args) -> int:
     def report(name, stage):
         print(f"  fitting {name}: {stage}", file=sys.stderr)
 
-    rows = compare(refs, samples, BODY, candidates, subject=subject, protocol=protocol, starts=args.starts,
+    rows = compare_references(refs, samples, BODY, candidates, subject=subject, protocol=protocol, starts=args.starts,
                    max_steps=args.steps, seed=args.seed, learning_rate=args.learning_rate,
                    progress=not args.no_progress and sys.stderr.isatty(), report=report)
     label = "scored on SYNTHETIC traces made by the body model itself, not measured data" if truth else None

@@ -90,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     from ._common import check_input_paths, check_output_dir, check_output_path
 
     reference = None if args.reference is None or args.reference.lower() == "none" else args.reference
-    check_input_paths(("--reference", reference), ("--mapping", getattr(args, "mapping", None)))  # before JAX
+    check_input_paths(("--reference", reference), ("--mapping", getattr(args, "mapping", None)),
+                      ("--subjects-file", args.subjects_file))  # before JAX
     out = check_output_dir(args.out or "population", "--out", explicit=args.out is not None)  # before any work
     files = (BODY_FIT_OUTPUT_FILES if args.fit else BODY_OUTPUT_FILES) if args.model == "body" else \
         FIT_OUTPUT_FILES if args.fit else OUTPUT_FILES
@@ -241,19 +242,8 @@ def _run_fit(args, out) -> int:
                "pooled_fit": {k: float(v) for k, v in pooled.values.items()}, **h.to_dict(),
                "provenance": provenance(getattr(args, "argv", None))}
     write_json(out / "population_fit.json", payload)
-    from .._io import write_csv
-
-    rows = []
-    for s in h.subjects:
-        for k in h.names:
-            lo, hi = h.subject_intervals[s][k]
-            ilo, ihi = h.independent_intervals[s][k]
-            rows.append([s, k, f"{h.subject_values[s][k]:.6g}", f"{lo:.6g}", f"{hi:.6g}",
-                         f"{h.independent_values[s][k]:.6g}", f"{ilo:.6g}", f"{ihi:.6g}", h.units[k]])
-    write_csv(out / "population_fit_subjects.csv",
-              ["subject", "quantity", "hierarchical", "hierarchical_lo", "hierarchical_hi", "independent",
-               "independent_lo", "independent_hi", "unit"], rows,
-              comments=["SYNTHETIC data (jaxelbow synth virtual volunteers), not measured."] if synthetic else ())
+    _write_subjects_csv(out / "population_fit_subjects.csv", h,
+                        ["SYNTHETIC data (jaxelbow synth virtual volunteers), not measured."] if synthetic else ())
     from ..sweep.population import plot_population
 
     test = {c: v[0] for c, v in condition_corridors(responses).items() if c in targets}
@@ -359,11 +349,12 @@ def _run_body_fit(args, out) -> int:
                  "spread": dict(SYNTHETIC_SPREAD)}
         truth["median"] = {q: float(np.median([truth["subjects"][s][q] for s in truth["subjects"]]))
                            for q in truth["centre"]}
-    from ..fit.report import provenance, write_json
+    from ..fit.report import file_sha256, provenance, write_json
 
     out.mkdir(parents=True, exist_ok=True)
     payload = {"model": "body", "structure": res.pooled.structure.name,
                "data": {"source": source, "synthetic": truth is not None, "subjects": h.subjects,
+                        **({} if reference is None else {"sha256": file_sha256(reference)}),
                         "conditions": conditions, "channels": channels,
                         "anthropometry": {s: dict(subjects[s]._asdict()) for s in h.subjects}},
                **BODY.fit_record(BODY.default_subject, protocol),
@@ -371,6 +362,21 @@ def _run_body_fit(args, out) -> int:
                **h.to_dict(), "truth": truth, "provenance": provenance(getattr(args, "argv", None)),
                "run_time_s": time.perf_counter() - t0}
     write_json(out / "population_fit.json", json.loads(json.dumps(payload, default=str)))
+    _write_subjects_csv(out / "population_fit_subjects.csv", h,
+                        ["SYNTHETIC data made by the body model (not people); generating: the value that made them"]
+                        if truth else (), generating={} if truth is None else truth["subjects"])
+    print(_fit_table(h, truth is not None, truth=truth))
+    print("occupants (stature, mass, sex): " + "; ".join(
+        f"{s} {float(subjects[s].height_m):.2f} m {float(subjects[s].body_mass_kg):.0f} kg "
+        f"{'female' if float(subjects[s].female) >= 0.5 else 'male'}" for s in h.subjects))
+    print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out}/population_fit.json, population_fit_subjects.csv")
+    return 0
+
+
+def _write_subjects_csv(path, h, comments, generating=None) -> None:
+    """population_fit_subjects.csv: per subject and quantity the hierarchical and the independent
+    estimates with their intervals (and, where ``generating`` = {subject: {quantity: value}} is
+    given, a ``generating`` column: empty for data that were not generated)."""
     from .._io import write_csv
 
     rows = []
@@ -378,20 +384,14 @@ def _run_body_fit(args, out) -> int:
         for k in h.names:
             lo, hi = h.subject_intervals[s][k]
             ilo, ihi = h.independent_intervals[s][k]
-            rows.append([s, k, f"{h.subject_values[s][k]:.6g}", f"{lo:.6g}", f"{hi:.6g}",
-                         f"{h.independent_values[s][k]:.6g}", f"{ilo:.6g}", f"{ihi:.6g}",
-                         "" if truth is None else f"{truth['subjects'][s][k]:.6g}", h.units[k]])
-    write_csv(out / "population_fit_subjects.csv",
-              ["subject", "quantity", "hierarchical", "hierarchical_lo", "hierarchical_hi", "independent",
-               "independent_lo", "independent_hi", "generating", "unit"], rows,
-              comments=["SYNTHETIC data made by the body model (not people); generating: the value that made them"]
-              if truth else ())
-    print(_fit_table(h, truth is not None, truth=truth))
-    print("occupants (stature, mass, sex): " + "; ".join(
-        f"{s} {float(subjects[s].height_m):.2f} m {float(subjects[s].body_mass_kg):.0f} kg "
-        f"{'female' if float(subjects[s].female) >= 0.5 else 'male'}" for s in h.subjects))
-    print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out}/population_fit.json, population_fit_subjects.csv")
-    return 0
+            row = [s, k, f"{h.subject_values[s][k]:.6g}", f"{lo:.6g}", f"{hi:.6g}",
+                   f"{h.independent_values[s][k]:.6g}", f"{ilo:.6g}", f"{ihi:.6g}"]
+            if generating is not None:
+                row.append(f"{generating[s][k]:.6g}" if s in generating else "")
+            rows.append(row + [h.units[k]])
+    write_csv(path, ["subject", "quantity", "hierarchical", "hierarchical_lo", "hierarchical_hi", "independent",
+                     "independent_lo", "independent_hi"] + (["generating"] if generating is not None else []) + ["unit"],
+              rows, comments=comments)
 
 
 def _predicted_population(h, pooled, seed, n: int = 200) -> dict:
@@ -448,7 +448,7 @@ def _fit_table(h, synthetic: bool, truth=None) -> str:
         rows[0].insert(3, "generating median")
         for r, k in zip(rows[1:], h.names):
             r.insert(3, f"{truth['median'][k]:.4g}")
-    lines += _columns(rows, "lrrr" + "rrrrr" + ("r" if truth is not None else "") + "l")
+    lines += _columns(rows, "lrrrrrrr" + ("r" if truth is not None else "") + "l")
     lines.append("  u: the fit's unconstrained coordinate (logit of the position within the bounds, in log scale for "
                  "positive lower bounds); indep./hier. SD: spread over subjects of the independent and the "
                  "hierarchical per-subject estimates (shrinkage where hier. < indep.)")

@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from ..dataset import is_synthetic
     from ..elbow.model import ELBOW
     from ..fit.report import file_sha256, provenance, write_json
-    from ..fit.selection import compare_responses, format_selection
+    from ..fit.selection import compare, format_selection
     from ..structure import make_structure
     from ..resources import default_dataset
 
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     def report(name, stage):
         print(f"  fitting {name}: {stage}", file=sys.stderr)
 
-    rows = compare_responses(responses, ELBOW, candidates, conditions=conditions, starts=args.starts, max_steps=args.steps,
+    rows = compare(responses, ELBOW, candidates, conditions=conditions, starts=args.starts, max_steps=args.steps,
                    seed=args.seed, progress=not args.no_progress and sys.stderr.isatty(), report=report)
     payload = {"schema_version": 2, "model": "elbow", "candidates": rows,
                "data": {"source": str(src), "synthetic": synthetic, "sha256": file_sha256(src),

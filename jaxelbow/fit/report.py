@@ -436,9 +436,9 @@ def format_table(result: FitResult, *, sensitivity=None, identifiability=None, u
         if j["not_separable"]:
             lines.append("  the data cannot tell apart: " + ", ".join(f"{p['a']} and {p['b']}" for p in j["not_separable"]))
         for c, d in identifiability["per_condition"].items():
-            top = d["most_collinear"][0]
-            lines.append(f"  {c} alone ({len(d['parameters'])} parameters): condition number {d['condition_number']:.3g}, "
-                         f"{top['a']}~{top['b']} {top['correlation']:+.4f}")
+            top = d["most_collinear"][0] if d["most_collinear"] else None  # none with one parameter
+            lines.append(f"  {c} alone ({len(d['parameters'])} parameters): condition number {d['condition_number']:.3g}"
+                         + (f", {top['a']}~{top['b']} {top['correlation']:+.4f}" if top else ""))
     return "\n".join(lines)
 
 

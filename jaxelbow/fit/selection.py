@@ -28,7 +28,7 @@ from ..structure import make_structure
 from .uncertainty import AUTOCORRELATED, Samples, laplace, predictive_nll, samples_from_responses
 from .. import precision
 
-__all__ = ["compare", "compare_responses", "HeldOut", "CANDIDATES", "format_selection"]
+__all__ = ["compare", "compare_references", "HeldOut", "CANDIDATES", "format_selection"]
 
 #: default candidates: (label, structure name)
 CANDIDATES = ("paper", "paper+kd", "paper+activation", "free")
@@ -66,12 +66,14 @@ class HeldOut:
     test_refs: Mapping
     test_samples: Samples
     what: str
+    key: str = "heldout_fit"  #: the row's ``converged`` entries: ``key`` and ``"map_" + key``
 
 
-def compare_responses(responses, model, candidates: Sequence[str] = CANDIDATES, *, conditions: Sequence[str] | None = None,
-                      protocol=None, **kw) -> list[dict]:
-    """:func:`compare` on test responses of several trials (the elbow's): every trial for the fit,
-    and trial 1 against trial 2 held out."""
+def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, conditions: Sequence[str] | None = None,
+            protocol=None, **kw) -> list[dict]:
+    """One row per candidate structure (module docstring) on test responses of several trials (the
+    elbow's :class:`jaxelbow.dataset.ResponseSet`): every trial for the fit, and trial 1 against
+    trial 2 held out. :func:`compare_references` is the same for any references and samples."""
     from ..reference import references_from_responses
 
     protocol = model.default_protocol if protocol is None else protocol
@@ -83,18 +85,20 @@ def compare_responses(responses, model, candidates: Sequence[str] = CANDIDATES, 
     refs1 = references_from_responses(first, protocol, conditions=conds)
     refs2 = references_from_responses(second, protocol, conditions=conds)
     held = HeldOut(refs1, samples_from_responses(first, refs1), refs2, samples_from_responses(second, refs2),
-                   "fitted to trial 1, scored on trial 2")
-    return compare(refs, samples_from_responses(responses, refs), model, candidates, heldout=held, protocol=protocol,
-                   **kw)
+                   "fitted to trial 1, scored on trial 2", key="trial1")
+    return compare_references(refs, samples_from_responses(responses, refs), model, candidates, heldout=held,
+                              protocol=protocol, stage="all trials", **kw)
 
 
-def compare(refs: Mapping, samples: Samples, model, candidates: Sequence[str], *, heldout: HeldOut | None = None,
-            subject=None, protocol=None, starts: int = 32, max_steps: int = 300, seed: int = 0,
-            learning_rate: float = 0.1, progress: bool = True, report=None) -> list[dict]:
+def compare_references(refs: Mapping, samples: Samples, model, candidates: Sequence[str], *,
+                       heldout: HeldOut | None = None, subject=None, protocol=None, starts: int = 32,
+                       max_steps: int = 300, seed: int = 0, learning_rate: float = 0.1, progress: bool = True,
+                       report=None, stage: str = "all data") -> list[dict]:
     """One row per candidate structure of ``model`` (module docstring), fitted to ``refs`` with the
     likelihood of ``samples`` (k = the free quantities + one noise SD per segment), and where
     ``heldout`` is given fitted to its part and scored on the rest (else the held-out entries are
-    None). ``report(label, stage)`` is called before each fit (a progress line)."""
+    None). ``report(label, stage)`` is called before each fit (a progress line; ``stage`` names the
+    fit to all the data)."""
 
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
@@ -109,7 +113,7 @@ def compare(refs: Mapping, samples: Samples, model, candidates: Sequence[str], *
     for name in candidates:
         st = make_structure(model, name, conds)
         if report:
-            report(name, "all data")
+            report(name, stage)
         r = fit(refs, st, **kw)
         u = laplace(r, samples, subject=subject, protocol=protocol, profile_points=0)
         n = sum(u.n_samples.values())
@@ -143,7 +147,7 @@ def compare(refs: Mapping, samples: Samples, model, candidates: Sequence[str], *
                 "heldout_nlpd": float(np.mean(list(nl.values()))),
                 "heldout_per_condition": {c: {"cora": cora2[c], "iso18571": iso2[c], "nlpd": nl[c]} for c in conds},
             })
-            row["converged"].update({"heldout_fit": r1.stopped == "converged", "map_heldout_fit": u1.map_converged})
+            row["converged"].update({heldout.key: r1.stopped == "converged", f"map_{heldout.key}": u1.map_converged})
         rows.append(row)
     best_aic = min(row["aic"] for row in rows)
     best_bic = min(row["bic"] for row in rows)

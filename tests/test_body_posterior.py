@@ -1,0 +1,41 @@
+"""The shared NUTS sampler on the whole body (jaxelbow body fit --posterior): a short setting that
+reports its R-hat honestly (a converged body posterior takes hours, docs/body.md)."""
+
+import numpy as np
+
+from jaxelbow.body.data import SYNTHETIC_TRUTH, synthetic_body_traces
+from jaxelbow.body.model import BODY
+from jaxelbow.body.rollout import BodyProtocol
+from jaxelbow.reference import reference_from_traces
+
+
+def test_the_posterior_sampler_reports_its_convergence_on_the_body():
+    """One free gain, SYNTHETIC head x of a short record (0.15 s after 0.2 s of settling). The short
+    setting (2 chains x 10 draws after 10 warm-up) need not converge; what is asserted is that the
+    sampler reports R-hat, ESS and divergences for the body's quantity, calls itself converged
+    exactly when they say so, and keeps its interval inside the bounds around its median."""
+    from jaxelbow.commands.body import vehicle_scenario
+    from jaxelbow.fit.optimize import FitResult
+    from jaxelbow.fit.posterior import RHAT_MAX, nuts
+    from jaxelbow.fit.uncertainty import laplace, samples_from_traces
+    from jaxelbow.structure import free_structure
+
+    protocol = BodyProtocol(scenario=vehicle_scenario("braking", 0.15, 0.2), max_latency=0.1)
+    cond = "relaxed_unaware"
+    truth = {cond: BODY.preset(cond)._replace(**SYNTHETIC_TRUTH)}
+    traces = synthetic_body_traces(truth, protocol, channels=("head_x",), rate_hz=60.0)
+    refs = {cond: reference_from_traces(cond, traces[cond], protocol, source="SYNTHETIC")}
+    st = free_structure(BODY, (cond,), ("kp_neck",))
+    values = st.values({f"kp_neck[{cond}]": SYNTHETIC_TRUTH["kp_neck"]})
+    result = FitResult(st, values, {}, {}, "mean", 1, 0, 0, 0.0, 0, bounds={q.name: q.bounds for q in st.free_quantities})
+    samples = samples_from_traces(traces, refs, source="SYNTHETIC")
+    unc = laplace(result, samples, protocol=protocol, profile_points=0)
+    post = nuts(result, samples, unc, protocol=protocol, chains=2, warmup=10, draws=10, progress=False)
+    q = f"kp_neck[{cond}]"
+    assert set(post["rhat"]) == set(post["ess"]) == {q}
+    rhat = post["rhat"][q]
+    assert rhat is not None and np.isfinite(rhat) and post["ess"][q] > 0 and post["divergences"] >= 0
+    assert post["converged"] == (rhat <= RHAT_MAX and post["divergences"] == 0)
+    assert bool(post["warnings"]) != post["converged"]
+    lo, hi = post["intervals"][q]
+    assert BODY.bounds["kp_neck"][0] <= lo < post["median"][q] < hi <= BODY.bounds["kp_neck"][1]
