@@ -34,7 +34,9 @@ def test_the_posterior_sampler_reports_its_convergence_on_the_body():
     q = f"kp_neck[{cond}]"
     assert set(post["rhat"]) == set(post["ess"]) == {q}
     rhat = post["rhat"][q]
-    assert rhat is not None and np.isfinite(rhat) and post["ess"][q] > 0 and post["divergences"] >= 0
+    assert rhat is not None and np.isfinite(rhat) and post["ess"][q] > 0
+    assert isinstance(post["divergences"], int) and post["divergences"] <= post["chains"] * post["draws"]
+    assert 1 <= post["mean_leapfrog_steps"] < 1024  # a trajectory per draw, within NUTS's default tree depth
     assert post["converged"] == (rhat <= RHAT_MAX and post["divergences"] == 0)
     assert bool(post["warnings"]) != post["converged"]
     lo, hi = post["intervals"][q]

@@ -17,7 +17,7 @@ ORDER = 45
 OUTPUT_FILES = ("predicted_corridors.csv", "population_summary.json", "fig3_population.png")
 #: What ``population --fit`` writes there.
 FIT_OUTPUT_FILES = ("population_fit.json", "population_fit_subjects.csv", "fig3_population_fit.png")
-BODY_FIT_OUTPUT_FILES = ("population_fit.json", "population_fit_subjects.csv")
+BODY_FIT_OUTPUT_FILES = ("population_fit.json", "population_fit_subjects.csv", "body_population_fit.png")
 #: What ``population --model body`` writes there.
 BODY_OUTPUT_FILES = ("predicted_corridors.csv", "population_summary.json", "body_population.png")
 
@@ -365,12 +365,42 @@ def _run_body_fit(args, out) -> int:
     _write_subjects_csv(out / "population_fit_subjects.csv", h,
                         ["SYNTHETIC data made by the body model (not people); generating: the value that made them"]
                         if truth else (), generating={} if truth is None else truth["subjects"])
+    _plot_body_population_fit(out / "body_population_fit.png", res, traces, subjects, protocol, channels, conditions[0],
+                              truth is not None)
     print(_fit_table(h, truth is not None, truth=truth))
     print("occupants (stature, mass, sex): " + "; ".join(
         f"{s} {float(subjects[s].height_m):.2f} m {float(subjects[s].body_mass_kg):.0f} kg "
         f"{'female' if float(subjects[s].female) >= 0.5 else 'male'}" for s in h.subjects))
-    print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out}/population_fit.json, population_fit_subjects.csv")
+    print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out}/population_fit.json, population_fit_subjects.csv, "
+          "body_population_fit.png")
     return 0
+
+
+def _plot_body_population_fit(path, res, traces, subjects, protocol, channels, condition, synthetic) -> None:
+    """Each occupant's tests and the response of its own fitted values, and the population medians'
+    response on the reference occupant (jaxelbow.body.figures.plot_population_fit), for ``condition``."""
+    import numpy as np
+
+    from ..body.figures import plot_population_fit
+    from ..body.model import BODY
+
+    h, st = res.population, res.pooled.structure
+    j = list(st.conditions).index(condition)
+    fixed = {k: v for k, v in res.pooled.values.items() if k not in st.free}
+
+    def response(values, subject):
+        with precision.batch():
+            y = BODY.simulate_channels(st.params(dict(fixed, **values)), subject, protocol)
+        return {ch: np.asarray(y[ch])[j] for ch in channels}
+
+    fitted = {s: response(h.subject_values[s], subjects[s]) for s in h.subjects}
+    median = response(h.mean, BODY.default_subject)
+    tests = {s: {ch: next((tt, yy) for s_, _, tt, yy in traces.trials[condition][ch] if s_ == s) for ch in channels}
+             for s in h.subjects}
+    plot_population_fit(path, BODY.output_times(protocol), tests, fitted, median, channels,
+                        f"population fit, {condition}: {len(h.subjects)} occupants"
+                        + (" (SYNTHETIC, made by the model: not people)" if synthetic else ""),
+                        units=BODY.channel_units)
 
 
 def _write_subjects_csv(path, h, comments, generating=None) -> None:
