@@ -13,11 +13,12 @@ def test_the_posterior_sampler_reports_its_convergence_on_the_body():
     """One free gain, SYNTHETIC head x of a short record (0.15 s after 0.2 s of settling). The short
     setting (2 chains x 10 draws after 10 warm-up) need not converge; what is asserted is that the
     sampler reports R-hat, ESS and divergences for the body's quantity, calls itself converged
-    exactly when they say so, and keeps its interval inside the bounds around its median."""
+    exactly when they say so, and keeps its interval inside the bounds around its median. (The
+    Laplace step that precedes it in `body fit` is tested in test_body_fit.py.)"""
     from jaxelbow.commands.body import vehicle_scenario
     from jaxelbow.fit.optimize import FitResult
     from jaxelbow.fit.posterior import RHAT_MAX, nuts
-    from jaxelbow.fit.uncertainty import laplace, samples_from_traces
+    from jaxelbow.fit.uncertainty import samples_from_traces
     from jaxelbow.structure import free_structure
 
     protocol = BodyProtocol(scenario=vehicle_scenario("braking", 0.15, 0.2), max_latency=0.1)
@@ -29,8 +30,16 @@ def test_the_posterior_sampler_reports_its_convergence_on_the_body():
     values = st.values({f"kp_neck[{cond}]": SYNTHETIC_TRUTH["kp_neck"]})
     result = FitResult(st, values, {}, {}, "mean", 1, 0, 0, 0.0, 0, bounds={q.name: q.bounds for q in st.free_quantities})
     samples = samples_from_traces(traces, refs, source="SYNTHETIC")
-    unc = laplace(result, samples, protocol=protocol, profile_points=0)
-    post = nuts(result, samples, unc, protocol=protocol, chains=2, warmup=10, draws=10, progress=False)
+    # the sampler starts from a MAP and whitens with a covariance; for one gain a rough one will do (the
+    # warm-up adapts the mass matrix), which spares this test the Laplace step's own compilation
+    from types import SimpleNamespace
+
+    from jaxelbow.fit.uncertainty import _unconstrained
+
+    start = SimpleNamespace(map_values=values, u_map=_unconstrained(values, [f"kp_neck[{cond}]"],
+                                                                    [BODY.bounds["kp_neck"]]),
+                            covariance=np.array([[0.05 ** 2]]))
+    post = nuts(result, samples, start, protocol=protocol, chains=2, warmup=10, draws=10, progress=False)
     q = f"kp_neck[{cond}]"
     assert set(post["rhat"]) == set(post["ess"]) == {q}
     rhat = post["rhat"][q]
