@@ -169,13 +169,13 @@ def plot_body_run(path, out, title: str, *, literature: bool = False, views=None
 
 
 def plot_population_fit(path, t, tests, fitted, median, channels, title: str, *, units) -> None:
-    """The body population fit's figure: per channel (a column) every occupant's test (dots) and
+    """The body population fit's figure: per channel (a column) each occupant's (first) test (dots) and
     the response of its own fitted values (a line of the same colour), and the response of the
     population medians on the reference occupant (black, dashed). ``tests`` = {occupant: {channel:
     (time [s], value [SI])}}, ``fitted`` = {occupant: {channel: (n,)}} on ``t`` [s], ``median`` =
     {channel: (n,)}; ``units``: each channel's SI unit (drawn in mm or deg)."""
     plt = _plt()
-    fig, axes = plt.subplots(1, len(channels), figsize=(4.6 * len(channels), 3.9), constrained_layout=True,
+    fig, axes = plt.subplots(1, len(channels), figsize=(max(4.6 * len(channels), 8.0), 3.9), constrained_layout=True,
                              squeeze=False)
     for ax, ch in zip(axes[0], channels):
         scale, unit = {"m": (1e3, "mm"), "rad": (180 / np.pi, "deg")}.get(units[ch], (1.0, units[ch]))

@@ -393,12 +393,18 @@ def _plot_body_population_fit(path, res, traces, subjects, protocol, channels, c
             y = BODY.simulate_channels(st.params(dict(fixed, **values)), subject, protocol)
         return {ch: np.asarray(y[ch])[j] for ch in channels}
 
-    fitted = {s: response(h.subject_values[s], subjects[s]) for s in h.subjects}
+    # each occupant's first test of ``condition`` (an occupant without one there is left out of the figure)
+    tests = {}
+    for s in h.subjects:
+        first = {ch: next(((tt, yy) for s_, _, tt, yy in traces.trials.get(condition, {}).get(ch, []) if s_ == s), None)
+                 for ch in channels}
+        if all(v is not None for v in first.values()):
+            tests[s] = first
+    fitted = {s: response(h.subject_values[s], subjects[s]) for s in tests}
     median = response(h.mean, BODY.default_subject)
-    tests = {s: {ch: next((tt, yy) for s_, _, tt, yy in traces.trials[condition][ch] if s_ == s) for ch in channels}
-             for s in h.subjects}
     plot_population_fit(path, BODY.output_times(protocol), tests, fitted, median, channels,
-                        f"population fit, {condition}: {len(h.subjects)} occupants"
+                        f"population fit, {condition}: {len(tests)}"
+                        + ("" if len(tests) == len(h.subjects) else f" of {len(h.subjects)}") + " occupants"
                         + (" (SYNTHETIC, made by the model: not people)" if synthetic else ""),
                         units=BODY.channel_units)
 
