@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .model import display_unit
 from . import precision
 
 __all__ = ["build_report", "write_report"]
@@ -70,11 +71,6 @@ def _table(header, rows, left: int = 1) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
-def _display(unit: str):
-    """(scale, unit) in which a channel of SI ``unit`` is drawn and tabulated."""
-    return {"m": (1e3, "mm"), "rad": (180.0 / np.pi, "deg")}.get(unit, (1.0, unit))
-
-
 def _condition_figure(cond, ref, t, y, traces, label, model):
     import matplotlib
 
@@ -85,7 +81,7 @@ def _condition_figure(cond, ref, t, y, traces, label, model):
     fig, axes = plt.subplots(1, n, figsize=(7.5 if n == 1 else 4.6 * n, 3.8), constrained_layout=True, squeeze=False)
     several = sum(1 for ch, _, _ in traces if ch == ref.channels[0].name) > 1
     for ax, ch in zip(axes[0], ref.channels):
-        scale, unit = _display(model.channel_units[ch.name])
+        scale, unit = display_unit(model.channel_units[ch.name])
         if several:  # individual trials behind the mean (one trace per channel is the mean itself)
             for name, tt, yy in traces:
                 if name == ch.name:
@@ -198,7 +194,7 @@ def _condition_section(c, ref, t, y, traces, label, cora, iso, recorded, model) 
     opts = ref.cora_options
     peaks = []
     for ch in ref.channels:
-        scale, unit = _display(model.channel_units[ch.name])
+        scale, unit = display_unit(model.channel_units[ch.name])
         i = int(np.argmax(np.abs(y[ch.name])))
         peaks.append(f"{_e(ch.name)} {y[ch.name][i] * scale:.1f} {unit} at {t[i] * 1e3:.0f} ms")
     weights = ", ".join(f"{_e(ch.name)} {_num(ch.weight, 2)}" for ch in ref.channels) if len(ref.channels) > 1 else ""

@@ -15,12 +15,14 @@ object lacks; :func:`get_model` looks a registered model up by name.
 from __future__ import annotations
 
 import importlib
+import math
 import re
 from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 
 from .errors import InputError
 
-__all__ = ["Model", "ModelProtocol", "PopulationDesign", "MEMBERS", "EXTREMES", "missing_members", "column_name", "get_model",
+__all__ = ["Model", "ModelProtocol", "PopulationDesign", "MEMBERS", "EXTREMES", "missing_members", "column_name",
+           "display_unit", "get_model",
            "summary_columns", "summary_names", "MODELS"]
 
 
@@ -162,6 +164,12 @@ def get_model(name: str) -> Model:
         raise InputError(f"unknown model {name!r}; valid: {', '.join(MODELS)}")
     module, attr = MODELS[name].split(":")
     return getattr(importlib.import_module(module), attr)
+
+
+def display_unit(si_unit: str) -> tuple[float, str]:
+    """(scale, unit) in which a channel of SI ``si_unit`` is drawn and tabulated: m as mm, rad as
+    deg, anything else as it is."""
+    return {"m": (1e3, "mm"), "rad": (180.0 / math.pi, "deg")}.get(si_unit, (1.0, si_unit))
 
 
 def column_name(name: str, unit: str) -> str:

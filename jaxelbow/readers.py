@@ -127,9 +127,8 @@ def fit_references(fit: dict, fit_path, protocol, *, data=None) -> FitData:
                        f"{', '.join(map(str, responses.subjects()))}")
     if fmt in ("body-traces-csv", "wpd", "isomme-traces"):
         weights = fit.get("channels") or {}
-        for key in ("mapping",) if fmt == "wpd" else ():
-            if not reader.get(key) or not Path(reader[key]).is_file():
-                raise InputError(f"--fit {fit_path}: the WebPlotDigitizer mapping {reader.get(key)!r} is not found")
+        if fmt == "wpd" and not (reader.get("mapping") and Path(reader["mapping"]).is_file()):
+            raise InputError(f"--fit {fit_path}: the WebPlotDigitizer mapping {reader.get('mapping')!r} is not found")
         tr, _ = load_traces(p, list(weights), "--data", wpd_mapping=reader.get("mapping") if fmt == "wpd" else None,
                             **({} if fmt != "isomme-traces" else {
                                 "mapping": reader.get("mapping"), "codes": reader.get("codes") or None,

@@ -16,6 +16,7 @@ import numpy as np
 
 from .._io import atomic_path
 from ..errors import InputError
+from ..model import display_unit
 
 __all__ = ["plot_body_run", "plot_population_fit", "STICK_CHAINS", "keyframe_times", "stick_views", "MAX_KEYFRAMES"]
 
@@ -178,7 +179,7 @@ def plot_population_fit(path, t, tests, fitted, median, channels, title: str, *,
     fig, axes = plt.subplots(1, len(channels), figsize=(max(4.6 * len(channels), 8.0), 3.9), constrained_layout=True,
                              squeeze=False)
     for ax, ch in zip(axes[0], channels):
-        scale, unit = {"m": (1e3, "mm"), "rad": (180 / np.pi, "deg")}.get(units[ch], (1.0, units[ch]))
+        scale, unit = display_unit(units[ch])
         for i, s in enumerate(sorted(tests)):
             tt, yy = tests[s][ch]
             ax.plot(np.asarray(tt) * 1e3, np.asarray(yy) * scale, ".", ms=3, color=f"C{i % 10}")

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from .. import precision
+from ..model import display_unit
 
 ORDER = 80
 
@@ -467,7 +468,7 @@ def _plot_fit(path, result, refs, subject, protocol, channels, synthetic) -> Non
         ref = refs[c]
         for j, ch in enumerate(channels):
             ax = axes[i, j]
-            scale, unit = (1e3, "mm") if ch.endswith(("_x", "_y")) else (180 / np.pi, "deg") if "pitch" in ch else (1.0, "N")
+            scale, unit = display_unit(BODY.channel_units[ch])
             ax.plot(ref.time * 1e3, ref.channel(ch).mean * scale, "k.", ms=3,
                     label="test (SYNTHETIC)" if synthetic else "test")
             ax.plot(t, y[ch][i] * scale, "C0", label="fitted model")
