@@ -38,14 +38,14 @@ nav:
       - jaxelbow.model: api/model.md
       - jaxelbow.reference: api/reference.md
       - jaxelbow.resources: api/resources.md
-      - jaxelbow.elbow: api/elbow.md
-      - jaxelbow.body: api/body.md
+      - jaxelbow.models.elbow: api/elbow.md
+      - jaxelbow.models.body: api/body.md
       - jaxelbow.metrics: api/metrics.md
-      - jaxelbow.dataset: api/dataset.md
+      - jaxelbow.formats (test data): api/dataset.md
       - jaxelbow.fit: api/fit.md
       - jaxelbow.sweep: api/sweep.md
-      - jaxelbow.synth, synth_muscle: api/synth.md
-      - jaxelbow.figures: api/figures.md
+      - jaxelbow.synth: api/synth.md
+      - jaxelbow.report: api/figures.md
       - Interoperability (ISO-MME, CFC, report, ARCGen, LS-DYNA): api/interop.md
 
 # Broken links, links to pages outside the nav and unknown anchors are warnings, so --strict

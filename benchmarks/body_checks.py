@@ -1,7 +1,7 @@
 """Accuracy checks of the whole-body simulation, with the numbers the tests only bound.
 
-1. The JAX physics step against C MuJoCo (``jaxelbow.body.crosscheck.compare``), both engines of
-   ``jaxelbow.body.physics`` (``tree``, the rollout's default, and ``mjx``, ``mjx.step``): 1 s of
+1. The JAX physics step against C MuJoCo (``jaxelbow.models.body.crosscheck.compare``), both engines of
+   ``jaxelbow.models.body.physics`` (``tree``, the rollout's default, and ``mjx``, ``mjx.step``): 1 s of
    1.1 g braking, controllers off and on, float64 and float32: the largest site distance [m]
    (tests, tree engine: ≤ 1e-6 / 1e-5 m in float64).
 2. Step refinement: the default driver's head peak forward excursion and its time in braking (1 s
@@ -33,15 +33,15 @@ def main():
     import jax.numpy as jnp
     import numpy as np
 
-    from jaxelbow.body.anthropometry import BodySubject
-    from jaxelbow.body.crosscheck import compare
-    from jaxelbow.body.jerk import simulate_jerk, summarize_jerk
-    from jaxelbow.body.rollout import BodyProtocol, simulate, summarize
-    from jaxelbow.body.scenario import load_scenario
-    from jaxelbow.elbow.params import ElbowParams
-    from jaxelbow.elbow.presets import CONDITIONS, preset
-    from jaxelbow.elbow.rollout import simulate as elbow_simulate
-    from jaxelbow.elbow.rollout import summarize_trajectory
+    from jaxelbow.models.body.anthropometry import BodySubject
+    from jaxelbow.models.body.crosscheck import compare
+    from jaxelbow.models.body.jerk import simulate_jerk, summarize_jerk
+    from jaxelbow.models.body.rollout import BodyProtocol, simulate, summarize
+    from jaxelbow.models.body.scenario import load_scenario
+    from jaxelbow.models.elbow.params import ElbowParams
+    from jaxelbow.models.elbow.presets import CONDITIONS, preset
+    from jaxelbow.models.elbow.rollout import simulate as elbow_simulate
+    from jaxelbow.models.elbow.rollout import summarize_trajectory
 
     t_all = time.perf_counter()
     cross = []

@@ -33,10 +33,10 @@ CHILD = r"""
 import dataclasses, json, resource, sys, time
 import numpy as np
 import jax, jax.numpy as jnp
-from jaxelbow.body.model import BODY
-from jaxelbow.body.rollout import BodyProtocol
-from jaxelbow.body.scenario import load_scenario
-from jaxelbow.body.controller import GROUPS
+from jaxelbow.models.body.model import BODY
+from jaxelbow.models.body.rollout import BodyProtocol
+from jaxelbow.models.body.scenario import load_scenario
+from jaxelbow.models.body.controller import GROUPS
 from jaxelbow.execution import Execution
 B, C = int(sys.argv[1]), int(sys.argv[2])
 sc = dataclasses.replace(load_scenario("braking"), settle_s=0.3, duration_s=0.3)

@@ -12,9 +12,9 @@ Rows, one run, same machine:
     damping as ``dof_damping``: C MuJoCo ``mujoco.rollout`` with 2 threads (``control_spec`` =
     qfrc_applied), and a plain ``jit(vmap(scan(mjx.step)))``; the final joint angles of 8 sets are
     compared between the two;
-    and jaxelbow's own step for the tree (jaxelbow.body.physics, the closed loop's default engine) in
+    and jaxelbow's own step for the tree (jaxelbow.models.body.physics, the closed loop's default engine) in
     the same loop;
-(b) jaxelbow's closed loop, ``jaxelbow.body.rollout.simulate(..., save="channels")`` in 1.1 g
+(b) jaxelbow's closed loop, ``jaxelbow.models.body.rollout.simulate(..., save="channels")`` in 1.1 g
     braking with a 1 s record: controllers, delay lines, seat, belt, inertial field, the 2 s
     settling phase included in the step count (3 000 steps per set), gains drawn ±20 % around the
     relaxed preset (seed 0);
@@ -76,9 +76,9 @@ def main():
     from mujoco import rollout
 
     from jaxelbow._mjx import mjx as _mjx
-    from jaxelbow.body.controller import GROUPS, BodyParams, body_preset
-    from jaxelbow.body.rollout import BodyProtocol, plant_for, simulate
-    from jaxelbow.body.scenario import load_scenario
+    from jaxelbow.models.body.controller import GROUPS, BodyParams, body_preset
+    from jaxelbow.models.body.rollout import BodyProtocol, plant_for, simulate
+    from jaxelbow.models.body.scenario import load_scenario
 
     mjx = _mjx()
     B = args.batch
@@ -87,8 +87,8 @@ def main():
     # (a): the exported plant with the pelvis fixed (the seat that holds it is jaxelbow's penalty
     # forces, not part of the model file), the passive elements' direction-independent damping as
     # dof_damping (as the rollout sets it), joint torques = the posture's gravity torques + N(0, 0.1 N m)
-    from jaxelbow.body.builder import JOINTS, build_model
-    from jaxelbow.body.passive import load_passive
+    from jaxelbow.models.body.builder import JOINTS, build_model
+    from jaxelbow.models.body.passive import load_passive
 
     model = build_model(posture="driver", free_joints=[j for j, _, _ in JOINTS])
     pas = load_passive(order=plant.dofs)
@@ -138,9 +138,9 @@ def main():
                  "finite": bool(np.isfinite(np.asarray(q_mjx)).all())})
     print(f"plain MJX: {mjx_rate:.3g} set-steps/s ({run:.2f} s, compile {first - run:.1f} s)", flush=True)
 
-    # (a) jaxelbow's tree step (jaxelbow.body.physics, the rollout's default engine), same loop
-    from jaxelbow.body.physics import device_model
-    from jaxelbow.body.physics import step as tree_step
+    # (a) jaxelbow's tree step (jaxelbow.models.body.physics, the rollout's default engine), same loop
+    from jaxelbow.models.body.physics import device_model
+    from jaxelbow.models.body.physics import step as tree_step
 
     tm = device_model(model)  # float32 (x64 off)
     damping = jnp.asarray(model.dof_damping, jnp.float32)
@@ -158,7 +158,7 @@ def main():
     q_tree, first = _timed(tree, tj)
     run = min(_timed(tree, tj)[1] for _ in range(2))
     tree_rate = B * STEPS / run
-    rows.append({"row": "(a) jaxelbow tree step (jaxelbow.body.physics), same loop, float32", "set_steps_per_s": tree_rate,
+    rows.append({"row": "(a) jaxelbow tree step (jaxelbow.models.body.physics), same loop, float32", "set_steps_per_s": tree_rate,
                  "run_s": run, "compile_s": first - run, "batch": B, "steps": STEPS,
                  "max_final_qpos_diff_vs_c_rad": float(np.abs(np.asarray(q_tree)[:8] - q_c).max()),
                  "finite": bool(np.isfinite(np.asarray(q_tree)).all())})
@@ -186,9 +186,9 @@ def main():
     print(f"closed loop: {loop_rate:.3g} set-steps/s ({run:.2f} s, compile {first - run:.1f} s), finite {finite:.3f}", flush=True)
 
     # (c) gradient
-    from jaxelbow.body.passive import load_passive
-    from jaxelbow.body.anthropometry import DEFAULT_BODY_SUBJECT, BodySubject
-    from jaxelbow.body.rollout import _compiled
+    from jaxelbow.models.body.passive import load_passive
+    from jaxelbow.models.body.anthropometry import DEFAULT_BODY_SUBJECT, BodySubject
+    from jaxelbow.models.body.rollout import _compiled
 
     G = args.grad_batch
     pg = batch(G)

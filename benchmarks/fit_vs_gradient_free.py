@@ -27,8 +27,8 @@ from scipy.optimize import minimize  # noqa: E402
 
 import jaxelbow as je  # noqa: E402
 from benchmarks import _results  # noqa: E402
-from jaxelbow.dataset import find_responses, read_responses  # noqa: E402
-from jaxelbow.elbow.model import ELBOW  # noqa: E402
+from jaxelbow.formats.dataset import find_responses, read_responses  # noqa: E402
+from jaxelbow.models.elbow.model import ELBOW  # noqa: E402
 from jaxelbow.fit import fit, make_structure, score_exact, to_bounded, to_unconstrained  # noqa: E402
 from jaxelbow.reference import references_from_responses  # noqa: E402
 from jaxelbow.resources import default_dataset  # noqa: E402

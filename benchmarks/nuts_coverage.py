@@ -1,7 +1,7 @@
 """Coverage of the NUTS (and Laplace) intervals on data from exactly the fitted model.
 
 ``--datasets`` SYNTHETIC datasets from the paper structure's own PID model with known values
-(``jaxelbow.synth.structured_volunteers``: 5 subjects × 4 conditions × 2 trials, 30 frames/s, 1.5 mm
+(``jaxelbow.synth.pid.structured_volunteers``: 5 subjects × 4 conditions × 2 trials, 30 frames/s, 1.5 mm
 noise, one seed each); on each, the CORA fit (``--starts`` starts), the Laplace intervals and a NUTS
 posterior (``--chains`` × ``--draws`` after ``--warmup``, dense mass matrix, target acceptance
 ``--target-accept``). Counted: how many of the datasets' 95 %
@@ -25,12 +25,12 @@ import jax  # noqa: E402
 from scipy.stats import binom  # noqa: E402
 
 from benchmarks import _results  # noqa: E402
-from jaxelbow.elbow.model import ELBOW  # noqa: E402
+from jaxelbow.models.elbow.model import ELBOW  # noqa: E402
 from jaxelbow.fit import fit, make_structure  # noqa: E402
 from jaxelbow.fit.posterior import nuts  # noqa: E402
 from jaxelbow.fit.uncertainty import laplace, samples_from_responses  # noqa: E402
 from jaxelbow.reference import references_from_responses  # noqa: E402
-from jaxelbow.synth import structured_volunteers  # noqa: E402
+from jaxelbow.synth.pid import structured_volunteers  # noqa: E402
 
 #: the generating values (the paper structure, SI)
 TRUTH = dict(k=1.0, c_tensed=1.2, c_ext_relaxed=0.4, kp_open=70.0, kp_closed=45.0, ki=12.0,

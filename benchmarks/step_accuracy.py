@@ -1,6 +1,6 @@
 """Accuracy of the default integration step over the fitting bounds (docs/model.md §7).
 
-Random parameter sets in ``jaxelbow.elbow.presets.BOUNDS`` (uniform), float64, simulated at the default
+Random parameter sets in ``jaxelbow.models.elbow.presets.BOUNDS`` (uniform), float64, simulated at the default
 step Δt = 1 ms and at Δt/2, Δt/4 against a converged solution at Δt/40; prints the largest hand
 displacement error (max over 0–1 s) for the sets whose hand stays within 250 mm (the rest are
 unstable loops that swing the arm round: their error grows with the divergence, not the step).
@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 
 import jaxelbow as je  # noqa: E402
 from benchmarks import _results  # noqa: E402
-from jaxelbow.elbow.presets import BOUNDS  # noqa: E402
+from jaxelbow.models.elbow.presets import BOUNDS  # noqa: E402
 
 NAMES = ("k", "c_ext", "c_flex", "kp", "ki", "kd", "latency")
 

@@ -1,11 +1,11 @@
 """Agreement of the differentiable CORA surrogate with exact CORA over a random sweep.
 
 Responses (``--family simulated``, the default): for each of the four conditions of
-``jaxelbow.elbow.presets.CONDITIONS`` the preset's simulated hand displacement is the reference, and the
+``jaxelbow.models.elbow.presets.CONDITIONS`` the preset's simulated hand displacement is the reference, and the
 comparisons are simulated responses of random parameter sets around that preset: a broad part
 (log-uniform factors 0.3-3 on kp, ki, c_ext, c_flex, k; latency uniform 0-0.1 s) and a near part
 (factors 0.9-1.1 on the same five, latency preset + U(-5, 5) ms clipped at 0) so that the
-exact > 0.8 region is well populated; everything stays inside ``jaxelbow.elbow.presets.BOUNDS``.
+exact > 0.8 region is well populated; everything stays inside ``jaxelbow.models.elbow.presets.BOUNDS``.
 CORA is evaluated over the whole 0-1 s record (CoraOptions(T_MIN=0, T_MAX=1)), as the elbow
 workflows do. ``--family synthetic`` uses the synthetic response family of
 ``benchmarks/families.py`` instead (``--n`` traces).

@@ -23,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import jax  # noqa: E402
 
 from benchmarks import _results  # noqa: E402
-from jaxelbow.dataset import find_responses, read_responses  # noqa: E402
-from jaxelbow.elbow.model import ELBOW  # noqa: E402
+from jaxelbow.formats.dataset import find_responses, read_responses  # noqa: E402
+from jaxelbow.models.elbow.model import ELBOW  # noqa: E402
 from jaxelbow.fit import fit, make_structure  # noqa: E402
 from jaxelbow.fit.hierarchical import hierarchical_fit  # noqa: E402
 from jaxelbow.fit.posterior import nuts  # noqa: E402

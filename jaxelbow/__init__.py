@@ -1,7 +1,7 @@
 """jaxelbow: the active elbow joint of Han & Choi (2016) as a batched, differentiable JAX simulator.
 
 Pipeline: anthropometry → parameters → protocol → dynamics → simulate → metrics → fit / sweep / population.
-The elbow's own stages live in :mod:`jaxelbow.elbow`; the shared layers (control, integrate,
+The elbow's own stages live in :mod:`jaxelbow.models.elbow`; the shared layers (control, integrate,
 execution, reference, metrics, fit, sweep, dataset, CLI) at the top.
 
 The public names below are loaded lazily (PEP 562): ``import jaxelbow`` imports neither JAX nor
@@ -20,14 +20,14 @@ __version__ = "0.1.0"
 _EXPORTS: dict[str, str] = {
     **dict.fromkeys(
         ("AVERAGE_SUBJECT", "ArmSegments", "Subject", "arm_segments", "load_subjects", "subject_from_body_mass"),
-        "elbow.anthropometry",
+        "models.elbow.anthropometry",
     ),
-    **dict.fromkeys(("Plant", "ElbowState", "build_plant"), "elbow.dynamics"),
+    **dict.fromkeys(("Plant", "ElbowState", "build_plant"), "models.elbow.dynamics"),
     "InputError": "errors",
-    **dict.fromkeys(("PARAM_NAMES", "PARAM_UNITS", "ElbowParams", "replace_params"), "elbow.params"),
-    **dict.fromkeys(("BOUNDS", "CONDITIONS", "PRESETS", "preset"), "elbow.presets"),
-    "Protocol": "elbow.protocol",
-    **dict.fromkeys(("SAVE", "Summary", "Trajectory", "simulate", "summarize_trajectory"), "elbow.rollout"),
+    **dict.fromkeys(("PARAM_NAMES", "PARAM_UNITS", "ElbowParams", "replace_params"), "models.elbow.params"),
+    **dict.fromkeys(("BOUNDS", "CONDITIONS", "PRESETS", "preset"), "models.elbow.presets"),
+    "Protocol": "models.elbow.protocol",
+    **dict.fromkeys(("SAVE", "Summary", "Trajectory", "simulate", "summarize_trajectory"), "models.elbow.rollout"),
     "Execution": "execution",
 }
 
@@ -55,11 +55,11 @@ def __dir__():
 
 
 if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
-    from .elbow.anthropometry import AVERAGE_SUBJECT, ArmSegments, Subject, arm_segments, load_subjects, subject_from_body_mass
-    from .elbow.dynamics import ElbowState, Plant, build_plant
-    from .elbow.params import PARAM_NAMES, PARAM_UNITS, ElbowParams, replace_params
-    from .elbow.presets import BOUNDS, CONDITIONS, PRESETS, preset
-    from .elbow.protocol import Protocol
-    from .elbow.rollout import SAVE, Summary, Trajectory, simulate, summarize_trajectory
+    from .models.elbow.anthropometry import AVERAGE_SUBJECT, ArmSegments, Subject, arm_segments, load_subjects, subject_from_body_mass
+    from .models.elbow.dynamics import ElbowState, Plant, build_plant
+    from .models.elbow.params import PARAM_NAMES, PARAM_UNITS, ElbowParams, replace_params
+    from .models.elbow.presets import BOUNDS, CONDITIONS, PRESETS, preset
+    from .models.elbow.protocol import Protocol
+    from .models.elbow.rollout import SAVE, Summary, Trajectory, simulate, summarize_trajectory
     from .errors import InputError
     from .execution import Execution

@@ -6,7 +6,7 @@ k standard deviations around that average (``EllipseKFact`` = k), returned as it
 calls it with k = 1 (the inner corridor, like mean ± 1 SD) and k = 2 (the outer one). Its
 corridors are curves in (time, displacement), not bands on a time grid: jaxelbow uses them for
 figures and export and keeps CORA's corridor rating on the time-based corridors of
-:func:`jaxelbow.dataset.condition_corridors` (no conversion onto the time grid is made).
+:func:`jaxelbow.formats.dataset.condition_corridors` (no conversion onto the time grid is made).
 
 The package ``arcgen-python`` is GPL-3.0, so it is an optional extra (``pip install
 'jaxelbow[arcgen]'``) imported only here, when asked for; without it the call fails in one line.
@@ -62,13 +62,13 @@ def _arcgen():
 def arcgen_corridors(responses, *, grid_dt: float = 0.001, average_trials: bool = True, n_points: int = 250,
                      resolution: int = 250, warp_points: int = 2, conditions=None, t_start: float | None = None,
                      t_end: float | None = None, progress: bool = False) -> dict[str, ArcCorridor]:
-    """``{condition: ArcCorridor}`` of a :class:`~jaxelbow.dataset.ResponseSet` (module docstring).
+    """``{condition: ArcCorridor}`` of a :class:`~jaxelbow.formats.dataset.ResponseSet` (module docstring).
 
     ``n_points``: ARCGen's ``nResamplePoints``; ``resolution``: its ``CorridorRes`` (the marching
     squares grid); ``warp_points``: its ``nWarpCtrlPts`` (0: no registration); ``t_start``/``t_end``:
-    the signals' time window, as for :func:`jaxelbow.dataset.condition_corridors`; ``progress``: a
+    the signals' time window, as for :func:`jaxelbow.formats.dataset.condition_corridors`; ``progress``: a
     progress display on stderr, one step per corridor (ARCGen takes up to minutes a condition)."""
-    from .dataset import condition_corridors, resample_trials
+    from .formats.dataset import condition_corridors, resample_trials
 
     arcgen = _arcgen()
     for name, v in (("n_points", n_points), ("resolution", resolution)):

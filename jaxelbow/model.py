@@ -2,7 +2,7 @@
 
 :class:`Model` is a :class:`typing.Protocol` (in the spirit of optax's ``GradientTransformation``):
 a model is any object with these members, not a subclass of anything. The elbow
-(:data:`jaxelbow.elbow.model.ELBOW`) and the whole-body occupant (:data:`jaxelbow.body.model.BODY`)
+(:data:`jaxelbow.models.elbow.model.ELBOW`) and the whole-body occupant (:data:`jaxelbow.models.body.model.BODY`)
 implement it, a test holds both (and a minimal third model, ``tests/test_model_interface.py``) to it,
 and nothing in ``fit/`` or ``sweep/`` asks a model anything else or guesses from a quantity's name
 (docs/models.md: "Add your own model").
@@ -41,7 +41,7 @@ class ModelProtocol(Protocol):
 @runtime_checkable
 class PopulationDesign(Protocol):
     """What a population study (:func:`jaxelbow.sweep.population.run_population`) samples and
-    summarises for a model (the elbow's: :class:`jaxelbow.elbow.population.ElbowDesign`)."""
+    summarises for a model (the elbow's: :class:`jaxelbow.models.elbow.population.ElbowDesign`)."""
 
     #: (name, channel, how, scale) of each scalar output whose variance is shared out; how: min | max | final
     outputs: tuple
@@ -155,7 +155,7 @@ def missing_members(model) -> list[str]:
 EXTREMES = ("min", "max", "absmax")
 
 #: model name -> "module:attribute" (imported on first use)
-MODELS = {"elbow": "jaxelbow.elbow.model:ELBOW", "body": "jaxelbow.body.model:BODY"}
+MODELS = {"elbow": "jaxelbow.models.elbow.model:ELBOW", "body": "jaxelbow.models.body.model:BODY"}
 
 
 def get_model(name: str) -> Model:

@@ -1,6 +1,6 @@
 """The scoring reference: test data of one condition on a protocol's output grid, and one ``score``.
 
-A :class:`Reference` is built once (from a :class:`jaxelbow.dataset.ResponseSet`, from corridors,
+A :class:`Reference` is built once (from a :class:`jaxelbow.formats.dataset.ResponseSet`, from corridors,
 or from a file with :func:`load_references`) and then rates any number of simulated responses:
 
 * **Grid.** The protocol's output samples t_i = i·output_dt. The reference keeps the samples
@@ -255,12 +255,12 @@ def references_from_responses(responses, protocol, *, conditions: Sequence[str] 
                               channel: str = "hand_y", interval: tuple[float, float] | None = None,
                               common: bool = False, cora_options: CoraOptions = CoraOptions(),
                               grid_dt: float | None = None) -> dict[str, Reference]:
-    """``{condition: Reference}`` from test responses (a :class:`jaxelbow.dataset.ResponseSet`):
+    """``{condition: Reference}`` from test responses (a :class:`jaxelbow.formats.dataset.ResponseSet`):
     per condition the subjects' mean (each subject's trials averaged first), the paper's ±1/±2 SD
     corridors over subjects, and the individual trials, on the protocol's output grid inside every
     trial's own time range. The statistics are taken on a ``grid_dt`` grid (default: the
     protocol's output step) and interpolated onto the output samples. Needs at least 2 subjects."""
-    from .dataset import condition_corridors, resample_trials
+    from .formats.dataset import condition_corridors, resample_trials
 
     if len(responses.subjects()) < 2:
         raise InputError(f"{responses.source}: {len(responses.subjects())} subject(s); "
@@ -295,7 +295,7 @@ def csv_header(path) -> list[str]:
 def read_corridor_source(path) -> tuple[str, Path]:
     """What a test-data path holds: ("corridors" | "responses", file). A dataset directory must hold
     one ``corridors*.csv`` (preferred) or one ``responses*.csv``."""
-    from . import dataset
+    from .formats import dataset
 
     path = Path(path)
     if not path.exists():
@@ -324,7 +324,7 @@ def load_references(path, protocol, *, prefer: str = "corridors", **kwargs) -> d
     A directory holding both kinds uses ``prefer`` ("corridors": the published curves;
     "responses": the trials, needed by mode "trials"). Keyword arguments go to the builders.
     """
-    from . import dataset
+    from .formats import dataset
 
     p = Path(path)
     grid_dt = kwargs.pop("grid_dt", None)

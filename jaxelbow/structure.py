@@ -4,7 +4,7 @@ A :class:`Structure` is a tuple of :class:`Quantity` (name, bounds, published va
 conditions it acts on) and a pure function from their values to the model's parameter pytree
 stacked over conditions. :func:`free_structure` works for any model: every condition its own
 value of each fit parameter. A model adds its own hypotheses as named structures
-(``model.structures``; the elbow's ``paper`` structure is in :mod:`jaxelbow.elbow.structure`).
+(``model.structures``; the elbow's ``paper`` structure is in :mod:`jaxelbow.models.elbow.structure`).
 
 Quantities not freed are held at their published values.
 """

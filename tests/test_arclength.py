@@ -5,7 +5,7 @@ import sys
 import numpy as np
 import pytest
 
-from jaxelbow.dataset import ResponseSet, condition_corridors, write_responses
+from jaxelbow.formats.dataset import ResponseSet, condition_corridors, write_responses
 from jaxelbow.errors import InputError
 
 T = np.arange(0.0, 0.6, 0.01)

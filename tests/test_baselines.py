@@ -6,9 +6,9 @@ import pytest
 
 import jaxelbow as je
 from benchmarks.baselines import elbow as baselines
-from jaxelbow.elbow.presets import BOUNDS, CONDITIONS
+from jaxelbow.models.elbow.presets import BOUNDS, CONDITIONS
 
-from jaxelbow.elbow.model import FIT_PARAMS as FIT_NAMES  # noqa: E402
+from jaxelbow.models.elbow.model import FIT_PARAMS as FIT_NAMES  # noqa: E402
 
 
 def presets_batch():

@@ -1,4 +1,4 @@
-"""The whole-body occupant's anthropometry and MuJoCo model (jaxelbow.body.anthropometry, .builder)."""
+"""The whole-body occupant's anthropometry and MuJoCo model (jaxelbow.models.body.anthropometry, .builder)."""
 
 import csv
 
@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from jaxelbow.body.anthropometry import (
+from jaxelbow.models.body.anthropometry import (
     DEFAULT_BODY_SUBJECT,
     SEGMENTS,
     BodySubject,
@@ -16,7 +16,7 @@ from jaxelbow.body.anthropometry import (
     segment_properties,
     validate_body_subject,
 )
-from jaxelbow.body.builder import (
+from jaxelbow.models.body.builder import (
     DOF_NAMES,
     JOINTS,
     SITES,
@@ -26,7 +26,7 @@ from jaxelbow.body.builder import (
     postures,
     subject_fields,
 )
-from jaxelbow.elbow.anthropometry import DE_LEVA, arm_segments, subject_from_body_mass
+from jaxelbow.models.elbow.anthropometry import DE_LEVA, arm_segments, subject_from_body_mass
 from jaxelbow.errors import InputError
 from jaxelbow.resources import data_dir
 

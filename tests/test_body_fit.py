@@ -7,9 +7,9 @@ what ``jaxelbow body fit`` prints beside the generating values, docs/body.md; no
 import numpy as np
 import pytest
 
-from jaxelbow.body.data import read_body_traces, write_body_traces
-from jaxelbow.body.model import BODY, BODY_BOUNDS, BODY_CHANNELS
-from jaxelbow.body.rollout import BodyProtocol
+from jaxelbow.models.body.data import read_body_traces, write_body_traces
+from jaxelbow.models.body.model import BODY, BODY_BOUNDS, BODY_CHANNELS
+from jaxelbow.models.body.rollout import BodyProtocol
 from jaxelbow.errors import InputError
 from jaxelbow.model import Model, get_model, missing_members
 from jaxelbow.reference import reference_from_traces
@@ -187,7 +187,7 @@ def test_channels_are_documented():
 def test_webplotdigitizer_body_traces(tmp_path):
     """A WebPlotDigitizer export of digitised corridor means (two datasets clicked out of order),
     mapped to conditions and channels with their axis units, reads like the tidy format."""
-    from jaxelbow.body.data import read_body_webplotdigitizer
+    from jaxelbow.models.body.data import read_body_webplotdigitizer
 
     export = tmp_path / "wpd.csv"
     export.write_text("head fwd,,head flex,\nX,Y,X,Y\n0,0,0,0\n200,40,150,5\n100,10,300,20\n300,90,,\n")
@@ -223,8 +223,8 @@ def test_laplace_intervals_of_a_body_fit_cover_the_generating_values():
     model at the demonstration's generating values, with noise), the fit's result placed 5 % off the
     truth; the MAP search converges and each 95 % interval covers its generating value, with one noise
     SD per condition and channel, near the noise that made the traces."""
-    from jaxelbow.body.data import CHANNEL_UNITS, SYNTHETIC_NOISE, SYNTHETIC_TRUTH, synthetic_body_traces
-    from jaxelbow.commands.body import vehicle_scenario
+    from jaxelbow.models.body.data import CHANNEL_UNITS, SYNTHETIC_NOISE, SYNTHETIC_TRUTH, synthetic_body_traces
+    from jaxelbow.cli.commands.body import vehicle_scenario
     from jaxelbow.fit.optimize import FitResult
     from jaxelbow.fit.uncertainty import laplace, samples_from_traces
     from jaxelbow.structure import free_structure

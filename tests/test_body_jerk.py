@@ -12,11 +12,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxelbow.body.anthropometry import BodySubject
-from jaxelbow.body.jerk import simulate_jerk, summarize_jerk
-from jaxelbow.elbow.params import ElbowParams
-from jaxelbow.elbow.presets import CONDITIONS, preset
-from jaxelbow.elbow.rollout import simulate, summarize_trajectory
+from jaxelbow.models.body.anthropometry import BodySubject
+from jaxelbow.models.body.jerk import simulate_jerk, summarize_jerk
+from jaxelbow.models.elbow.params import ElbowParams
+from jaxelbow.models.elbow.presets import CONDITIONS, preset
+from jaxelbow.models.elbow.rollout import simulate, summarize_trajectory
 from jaxelbow.errors import InputError
 
 AVERAGE = BodySubject(1.72, 76.86, 0.0)
@@ -49,11 +49,11 @@ def test_whole_body_elbow_reproduces_the_elbow_model_in_all_four_conditions(both
 def test_holding_torque_is_the_elbow_models():
     """MuJoCo's inverse dynamics of the locked whole body at rest, less the string's pull on the jerk
     mass, equals the elbow model's analytic τ₀ = g (m_f r_f + m_h r_h + m_s r_h)."""
-    from jaxelbow.body.jerk import jerk_plant
-    from jaxelbow.body.scenario import load_scenario
-    from jaxelbow.elbow.anthropometry import AVERAGE_SUBJECT
-    from jaxelbow.elbow.dynamics import build_plant
-    from jaxelbow.elbow.protocol import Protocol
+    from jaxelbow.models.body.jerk import jerk_plant
+    from jaxelbow.models.body.scenario import load_scenario
+    from jaxelbow.models.elbow.anthropometry import AVERAGE_SUBJECT
+    from jaxelbow.models.elbow.dynamics import build_plant
+    from jaxelbow.models.elbow.protocol import Protocol
 
     with jax.enable_x64(True):
         elbow = float(build_plant(AVERAGE_SUBJECT, Protocol()).hold_torque)

@@ -1,11 +1,11 @@
 """The occupant's JAX physics step against mjx.step and C MuJoCo, and gradients through the closed
 loop against finite differences.
 
-Step check: jaxelbow.body.physics's tree engine (the rollout's default) against C MuJoCo's
+Step check: jaxelbow.models.body.physics's tree engine (the rollout's default) against C MuJoCo's
 ``mj_step`` at a random state, velocity, joint and body loads and damping, float64, one step; and
 its ``forward`` (mass matrix, bias forces, axes) against ``mj_forward`` / ``mj_fullM``. (Against
 ``mjx.step``: benchmarks/body_checks.py runs both engines against C MuJoCo.)
-Engine check (jaxelbow.body.crosscheck): the same model, Δt, integrator and load functions, 1 s of
+Engine check (jaxelbow.models.body.crosscheck): the same model, Δt, integrator and load functions, 1 s of
 1.1 g braking from the seated posture, float64: controllers off (host-evaluated passive torques)
 ≤ 1e-6 m; controllers on (C replays the JAX run's joint torques) ≤ 1e-5 m at every site and step.
 """
@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxelbow.body.controller import body_preset
+from jaxelbow.models.body.controller import body_preset
 
 
 def test_tree_step_matches_mujoco_step_in_float64():
@@ -27,8 +27,8 @@ def test_tree_step_matches_mujoco_step_in_float64():
     import mujoco
 
     from jaxelbow._mjx import mjx
-    from jaxelbow.body import physics
-    from jaxelbow.body.rollout import plant_for
+    from jaxelbow.models.body import physics
+    from jaxelbow.models.body.rollout import plant_for
 
     plant = plant_for(None, "driver")
     model = plant.model.__copy__()
@@ -85,7 +85,7 @@ def test_tree_step_matches_mujoco_step_in_float64():
 
 @pytest.mark.parametrize("controllers, tol", [(False, 1e-6), (True, 1e-5)])
 def test_tree_step_matches_c_mujoco_in_float64(controllers, tol):
-    from jaxelbow.body.crosscheck import compare
+    from jaxelbow.models.body.crosscheck import compare
 
     with jax.enable_x64(True):
         r = compare(controllers=controllers, duration=1.0)
@@ -97,10 +97,10 @@ def test_head_peak_gradient_matches_finite_differences():
     """d(head peak forward excursion)/d(kp_neck, damping_scale, latency_neck) by forward-mode AD through
     the whole closed loop (settling, delay line, belt, the physics step) vs central differences, float64,
     in one compiled batch (three tangents at the centre, six shifted points)."""
-    from jaxelbow.body.anthropometry import DEFAULT_BODY_SUBJECT
-    from jaxelbow.body.passive import load_passive
-    from jaxelbow.body.rollout import BodyProtocol, _compiled, plant_for
-    from jaxelbow.body.scenario import load_scenario
+    from jaxelbow.models.body.anthropometry import DEFAULT_BODY_SUBJECT
+    from jaxelbow.models.body.passive import load_passive
+    from jaxelbow.models.body.rollout import BodyProtocol, _compiled, plant_for
+    from jaxelbow.models.body.scenario import load_scenario
 
     sc = dataclasses.replace(load_scenario("braking"), settle_s=0.3, duration_s=0.4)  # the head peaks near 300 ms
     with jax.enable_x64(True):
@@ -154,14 +154,14 @@ _SMALL_TREE = """
 
 def test_tree_step_derivative_matches_autodiff_of_the_recursion():
     """The tree step's hand-written derivative of the accelerations (implicit function theorem on the
-    Newton–Euler residual, jaxelbow.body.physics._accelerations) against JAX's own derivative of the
+    Newton–Euler residual, jaxelbow.models.body.physics._accelerations) against JAX's own derivative of the
     articulated-body recursion it replaces, forward and reverse mode, float64, at a random state, with
     respect to the state, the loads, the damping and the masses and inertias. On a small tree (free
     root, a 2-DOF joint, a chain and a branch): the derivative is the same code for any tree, and the
     recursion's own derivative of the 36-DOF occupant takes a minute to compile."""
     import mujoco
 
-    from jaxelbow.body import physics
+    from jaxelbow.models.body import physics
 
     model = mujoco.MjModel.from_xml_string(_SMALL_TREE)
     rng = np.random.default_rng(2)

@@ -1,14 +1,14 @@
-"""jaxelbow.body.passive: the shipped table, the passive moment and the CSV reader's errors."""
+"""jaxelbow.models.body.passive: the shipped table, the passive moment and the CSV reader's errors."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxelbow.body.passive import (DOF_NAMES, END_LINEAR_FROM, PassiveParams, default_passive_csv, end_range,
+from jaxelbow.models.body.passive import (DOF_NAMES, END_LINEAR_FROM, PassiveParams, default_passive_csv, end_range,
                                    load_passive, passive_moment)
-from jaxelbow.elbow import presets
-from jaxelbow.elbow.dynamics import damping
+from jaxelbow.models.elbow import presets
+from jaxelbow.models.elbow.dynamics import damping
 from jaxelbow.errors import InputError
 
 N = len(DOF_NAMES)

@@ -3,9 +3,9 @@ reports its R-hat honestly (a converged body posterior takes hours, docs/body.md
 
 import numpy as np
 
-from jaxelbow.body.data import SYNTHETIC_TRUTH, synthetic_body_traces
-from jaxelbow.body.model import BODY
-from jaxelbow.body.rollout import BodyProtocol
+from jaxelbow.models.body.data import SYNTHETIC_TRUTH, synthetic_body_traces
+from jaxelbow.models.body.model import BODY
+from jaxelbow.models.body.rollout import BodyProtocol
 from jaxelbow.reference import reference_from_traces
 
 
@@ -15,7 +15,7 @@ def test_the_posterior_sampler_reports_its_convergence_on_the_body():
     sampler reports R-hat, ESS and divergences for the body's quantity, calls itself converged
     exactly when they say so, and keeps its interval inside the bounds around its median. (The
     Laplace step that precedes it in `body fit` is tested in test_body_fit.py.)"""
-    from jaxelbow.commands.body import vehicle_scenario
+    from jaxelbow.cli.commands.body import vehicle_scenario
     from jaxelbow.fit.optimize import FitResult
     from jaxelbow.fit.posterior import RHAT_MAX, nuts
     from jaxelbow.fit.uncertainty import samples_from_traces

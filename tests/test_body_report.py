@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from jaxelbow.body.data import SYNTHETIC_TRUTH, synthetic_body_traces, write_body_traces
-from jaxelbow.body.model import BODY
-from jaxelbow.body.rollout import BodyProtocol
+from jaxelbow.models.body.data import SYNTHETIC_TRUTH, synthetic_body_traces, write_body_traces
+from jaxelbow.models.body.model import BODY
+from jaxelbow.models.body.rollout import BodyProtocol
 from jaxelbow.reference import reference_from_traces
 
 
@@ -17,10 +17,10 @@ def test_html_report_of_a_body_fit(tmp_path):
     the fit's float32 response): the report's recomputed float64 scores equal the recorded ones, it
     has one section with one figure, says SYNTHETIC, and lists the fitted quantity; a changed traces
     file is flagged."""
-    from jaxelbow.commands.body import vehicle_scenario
+    from jaxelbow.cli.commands.body import vehicle_scenario
     from jaxelbow.fit.optimize import FitResult, score_exact
     from jaxelbow.fit.report import file_sha256, result_to_dict, write_json
-    from jaxelbow.htmlreport import write_report
+    from jaxelbow.report.html import write_report
     from jaxelbow.metrics import CoraRating
     from jaxelbow.reference import iso_score
     from jaxelbow.structure import free_structure

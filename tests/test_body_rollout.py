@@ -13,9 +13,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxelbow.body.controller import GROUPS, BodyParams, body_preset
-from jaxelbow.body.rollout import BodyOutputs, BodyProtocol, simulate, summarize
-from jaxelbow.body.scenario import load_scenario
+from jaxelbow.models.body.controller import GROUPS, BodyParams, body_preset
+from jaxelbow.models.body.rollout import BodyOutputs, BodyProtocol, simulate, summarize
+from jaxelbow.models.body.scenario import load_scenario
 from jaxelbow.errors import InputError
 
 BRAKING = dataclasses.replace(load_scenario("braking"), duration_s=1.2)
@@ -87,7 +87,7 @@ def test_the_stated_step_is_within_1_mm_of_a_quarter_step(driver):
 
 
 def test_stick_figure_and_histories(driver_outputs, tmp_path):
-    from jaxelbow.body.figures import MAX_KEYFRAMES, STICK_CHAINS, keyframe_times, plot_body_run, stick_views
+    from jaxelbow.models.body.figures import MAX_KEYFRAMES, STICK_CHAINS, keyframe_times, plot_body_run, stick_views
 
     one = _one(driver_outputs, 0)
     stick = np.asarray(one.stick)
@@ -170,8 +170,8 @@ def test_tree_engine_runs_without_importing_mjx():
     import sys
 
     code = ("import sys, jax, jax.numpy as jnp\n"
-            "from jaxelbow.body import physics\n"
-            "from jaxelbow.body.rollout import plant_for\n"
+            "from jaxelbow.models.body import physics\n"
+            "from jaxelbow.models.body.rollout import plant_for\n"
             "p = plant_for(None, 'driver')\n"
             "m = p.device_model()\n"
             "q = jnp.asarray(p.qpos0, jnp.float32)\n"

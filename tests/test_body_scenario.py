@@ -1,4 +1,4 @@
-"""jaxelbow.body.scenario: shipped scenarios, pulses, the inertial field and the input errors."""
+"""jaxelbow.models.body.scenario: shipped scenarios, pulses, the inertial field and the input errors."""
 
 import math
 
@@ -7,10 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxelbow.body import scenario as sc
-from jaxelbow.body.scenario import (G, Pulse, inertial_acceleration, list_scenarios, load_scenario, parse_scenario,
+from jaxelbow.models.body import scenario as sc
+from jaxelbow.models.body.scenario import (G, Pulse, inertial_acceleration, list_scenarios, load_scenario, parse_scenario,
                                     pulse_from_scenario, read_pulse_csv)
-from jaxelbow.elbow.protocol import Protocol
+from jaxelbow.models.elbow.protocol import Protocol
 from jaxelbow.errors import InputError
 
 SHIPPED = ("braking", "braking-lane-change", "cornering", "elbow-jerk", "lane-change")
@@ -93,7 +93,7 @@ def test_elbow_jerk_scenario_matches_the_elbow_protocol():
         proto.static_mass, proto.jerk_mass, proto.cut_time, proto.jerk_mode)
     assert j.elbow_flex_rad == pytest.approx(math.pi / 2) and j.shoulder_flex_rad == 0
     assert j.free_dof == "elbow_r_flex"
-    from jaxelbow.body.passive import DOF_NAMES
+    from jaxelbow.models.body.passive import DOF_NAMES
 
     assert j.free_dof in DOF_NAMES
     p = pulse_from_scenario(s)
@@ -226,7 +226,7 @@ def test_yaw_rate_terms_of_the_rotating_vehicle_frame(tmp_path):
     """A yaw rate r (J211 z down: nose right > 0) is ω = (0, 0, −r) in the model frame (z up). At a
     point p moving with v: centrifugal ω²(p_x, p_y) outwards, Euler −ω̇×p, Coriolis −2ω×v; checked
     against the cross products written out, and the rate read from a CSV column."""
-    from jaxelbow.body.scenario import yaw_acceleration, yaw_rate
+    from jaxelbow.models.body.scenario import yaw_acceleration, yaw_rate
 
     p = read_pulse_csv(_csv(tmp_path, "time_s,ax_mps2,ay_mps2,yaw_rate_radps\n0,0,0,0\n1,0,0,0.5\n2,0,0,0.5\n"))
     np.testing.assert_allclose(p.yaw_rate_radps, [0, 0.5, 0.5])
@@ -289,9 +289,9 @@ def test_a_yaw_pulse_reaches_the_bodies(tmp_path):
     same pulse without yaw by exactly m_i times the rotating frame's accelerations at its CoM."""
     import mujoco
 
-    from jaxelbow.body.restraints import place
-    from jaxelbow.body.rollout import Loads, external_loads, plant_for
-    from jaxelbow.body.scenario import pulse_from_scenario, scenario_from_pulse, yaw_acceleration
+    from jaxelbow.models.body.restraints import place
+    from jaxelbow.models.body.rollout import Loads, external_loads, plant_for
+    from jaxelbow.models.body.scenario import pulse_from_scenario, scenario_from_pulse, yaw_acceleration
 
     csv = _csv(tmp_path, "time_s,ax_mps2,ay_mps2,yaw_rate_radps\n0,0,0,0\n0.2,0,5,0.5\n1,0,5,0.5\n")
     sc = scenario_from_pulse(read_pulse_csv(csv))
@@ -326,7 +326,7 @@ def test_a_yaw_pulse_reaches_the_bodies(tmp_path):
 def test_a_yaw_rate_must_start_from_zero(tmp_path):
     """Before a pulse's first sample the vehicle goes straight: a yaw rate that starts at r != 0
     after t = 0 would be a step (an Euler spike), and one before t = 0 acts in the settling phase."""
-    from jaxelbow.body.scenario import scenario_from_pulse
+    from jaxelbow.models.body.scenario import scenario_from_pulse
 
     late = read_pulse_csv(_csv(tmp_path, "time_s,ax_mps2,ay_mps2,yaw_rate_radps\n0.05,0,0,0.5\n1,0,0,0.5\n"))
     with pytest.raises(InputError, match="yaw_rate_radps=0.5 at the first sample"):
@@ -342,8 +342,8 @@ def test_seat_back_side_wings_hold_a_shoulder_beyond_their_gap():
     (a smooth contact: softplus over 2 mm)."""
     import mujoco
 
-    from jaxelbow.body.restraints import place, site_forces
-    from jaxelbow.body.rollout import plant_for
+    from jaxelbow.models.body.restraints import place, site_forces
+    from jaxelbow.models.body.rollout import plant_for
 
     plant = plant_for(None, "driver")
     m = plant.model

@@ -100,7 +100,7 @@ def body_table(tmp_path_factory):
 
 
 def test_body_table_rows_carry_their_subject_parameters_and_summaries(body_table):
-    from jaxelbow.body.controller import body_preset
+    from jaxelbow.models.body.controller import body_preset
     from jaxelbow.model import summary_names
 
     spec, res, df, out = body_table
@@ -109,7 +109,7 @@ def test_body_table_rows_carry_their_subject_parameters_and_summaries(body_table
     assert np.allclose(df["height_m"], [1.75] * 3 + [1.55] * 3) and np.allclose(df["female"], [0] * 3 + [1] * 3)
     kp = float(body_preset("relaxed_unaware").kp_neck)
     assert np.allclose(df["kp_neck_N_m_per_rad"], np.tile([0.5 * kp, kp, 1.5 * kp], 2))
-    from jaxelbow.body.model import BODY
+    from jaxelbow.models.body.model import BODY
 
     for peak, when, final in summary_names(BODY.summaries):
         assert {peak, when, final} <= set(df.columns)
@@ -128,8 +128,8 @@ def test_body_table_rows_carry_their_subject_parameters_and_summaries(body_table
 
 def test_each_row_depends_on_its_own_subject_and_parameters_only(body_table):
     """The same compiled chunk kernel on hand-made inputs: the rows reversed give the table's rows reversed."""
-    from jaxelbow.body.anthropometry import BodySubject
-    from jaxelbow.body.model import BODY
+    from jaxelbow.models.body.anthropometry import BodySubject
+    from jaxelbow.models.body.model import BODY
     from jaxelbow.sweep.runner import KernelConfig, compute_chunk
     from jaxelbow.sweep.spec import condition_params
 
@@ -151,8 +151,8 @@ def test_a_subject_batch_uses_one_model_structure():
     """Everything the rollout takes from a subject's plant besides the MJX model fields (which
     builder.subject_fields recomputes, tested against rebuilt models in test_body_builder) is the
     same for every subject: so the reference plant's compiled rollout is each subject's."""
-    from jaxelbow.body.anthropometry import BodySubject
-    from jaxelbow.body.rollout import plant_for
+    from jaxelbow.models.body.anthropometry import BodySubject
+    from jaxelbow.models.body.rollout import plant_for
 
     ref = plant_for(None, "driver")
     for s in (BodySubject(1.55, 55.0, 1.0), BodySubject(1.95, 110.0, 0.0)):
@@ -202,9 +202,9 @@ def test_body_population_command_writes_corridors_summary_and_figure(tmp_path, c
     # scored against the test traces: the summary's CORA is that of the written predicted means
     import jax
 
-    from jaxelbow.body.data import read_body_traces
-    from jaxelbow.body.rollout import BodyProtocol
-    from jaxelbow.body.scenario import load_scenario
+    from jaxelbow.models.body.data import read_body_traces
+    from jaxelbow.models.body.rollout import BodyProtocol
+    from jaxelbow.models.body.scenario import load_scenario
     from jaxelbow.reference import reference_from_traces, score
 
     entry = summary["conditions"]["relaxed_unaware"]
@@ -269,7 +269,7 @@ def test_a_body_sweep_scored_against_traces(body_table, tmp_path):
     assert np.allclose(sdf["head_x_peak_mm"], df["head_x_peak_mm"], atol=2e-3)  # the same runs
     cora = sdf["cora_total"].to_numpy()
     assert cora[1] == pytest.approx(1.0, abs=1e-3) and (np.delete(cora, 1) < cora[1] - 1e-3).all()
-    from jaxelbow.body.data import read_body_traces
+    from jaxelbow.models.body.data import read_body_traces
 
     ref = reference_from_traces("relaxed_unaware", read_body_traces(traces)["relaxed_unaware"], spec.protocol)
     with jax.enable_x64(True):

@@ -1,11 +1,11 @@
-"""CFC filtering against the SAE J211-1 Appendix C definition (jaxelbow/cfc.py)."""
+"""CFC filtering against the SAE J211-1 Appendix C definition (jaxelbow/formats/cfc.py)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from jaxelbow.cfc import STANDARD_CLASSES, cfc_coefficients, cfc_filter, cfc_gain_db
+from jaxelbow.formats.cfc import STANDARD_CLASSES, cfc_coefficients, cfc_filter, cfc_gain_db
 from jaxelbow.errors import InputError
 
 

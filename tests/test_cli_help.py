@@ -8,10 +8,10 @@ import sys
 
 import pytest
 
-import jaxelbow.commands
+import jaxelbow.cli.commands
 
 HEAVY = ("jax", "jaxlib")
-COMMAND_MODULES = sorted(i.name for i in pkgutil.iter_modules(jaxelbow.commands.__path__) if not i.name.startswith("_"))
+COMMAND_MODULES = sorted(i.name for i in pkgutil.iter_modules(jaxelbow.cli.commands.__path__) if not i.name.startswith("_"))
 
 
 def _python(code: str) -> subprocess.CompletedProcess:
@@ -37,9 +37,9 @@ def test_build_parser_imports_no_jax():
 @pytest.mark.parametrize("name", COMMAND_MODULES)
 def test_command_module_imports_no_jax_at_module_level(name):
     # names the offending module if the parser test above fails
-    heavy = _heavy_after(f"import jaxelbow.commands.{name} as m\nimport argparse\n"
+    heavy = _heavy_after(f"import jaxelbow.cli.commands.{name} as m\nimport argparse\n"
                          "m.register(argparse.ArgumentParser().add_subparsers())")
-    assert heavy == [], f"jaxelbow/commands/{name}.py imports {heavy} at import/register time; import it inside run()"
+    assert heavy == [], f"jaxelbow/cli/commands/{name}.py imports {heavy} at import/register time; import it inside run()"
 
 
 def test_help_lists_the_subcommands():
@@ -62,11 +62,11 @@ def test_help_lists_the_subcommands():
 def test_lazy_package_keeps_its_public_names():
     r = _python(
         "import types, jaxelbow as je\n"
-        "from jaxelbow.elbow.rollout import simulate\n"
+        "from jaxelbow.models.elbow.rollout import simulate\n"
         "assert isinstance(je.simulate, types.FunctionType), je.simulate\n"
-        "assert je.simulate is simulate and je.simulate.__module__ == 'jaxelbow.elbow.rollout'\n"
+        "assert je.simulate is simulate and je.simulate.__module__ == 'jaxelbow.models.elbow.rollout'\n"
         "for n in je.__all__: getattr(je, n)\n"
         "from jaxelbow import InputError, ElbowParams\n"
-        "assert je.ElbowParams is ElbowParams and je.elbow.presets.BOUNDS is je.BOUNDS\n"
+        "assert je.ElbowParams is ElbowParams and je.models.elbow.presets.BOUNDS is je.BOUNDS\n"
     )
     assert r.returncode == 0, r.stderr

@@ -139,7 +139,7 @@ def test_output_in_a_read_only_folder_is_refused(work, capsys):
                                  IsADirectoryError(errno.EISDIR, "Is a directory", "x/out.csv"),
                                  OSError(errno.ENOSPC, "No space left on device", "x/out.csv")])
 def test_unexpected_write_oserror_is_one_line_exit_2(work, capsys, monkeypatch, exc):
-    import jaxelbow.commands.simulate as sim
+    import jaxelbow.cli.commands.simulate as sim
 
     def boom(*a, **k):
         raise exc
@@ -247,11 +247,11 @@ def test_fit_has_no_progress_flag(work, capsys):
 
 
 def test_fit_table_columns_fit_their_content():
-    from jaxelbow.elbow.params import PARAM_UNITS
-    from jaxelbow.elbow.presets import CONDITIONS, PRESETS
+    from jaxelbow.models.elbow.params import PARAM_UNITS
+    from jaxelbow.models.elbow.presets import CONDITIONS, PRESETS
     from jaxelbow.fit.report import format_table
 
-    from jaxelbow.elbow.model import ELBOW, FIT_PARAMS
+    from jaxelbow.models.elbow.model import ELBOW, FIT_PARAMS
     # the free structure's names: PARAM[condition], units from the model
     qs = tuple(SimpleNamespace(name=f"{n}[{c}]", unit=PARAM_UNITS[n], paper=float(getattr(PRESETS[c], n)))
                for n in FIT_PARAMS for c in CONDITIONS)
@@ -281,7 +281,7 @@ def test_fit_table_columns_fit_their_content():
 
 
 def test_simulate_json_times_are_on_the_output_grid(work, capsys):
-    from jaxelbow.commands._common import grid_decimals
+    from jaxelbow.cli.commands._common import grid_decimals
 
     assert [grid_decimals(x) for x in (1.0, 0.5, 0.25, 2.0, 0.1)] == [0, 1, 2, 0, 1]
     for argv, dec in ((["--condition", "open_eye_tensed", "--set", "kp=64"], 0),  # unrounded: 349.00000000000006
@@ -295,7 +295,7 @@ def test_simulate_json_times_are_on_the_output_grid(work, capsys):
 
 
 def test_help_states_units_from_the_model(capsys):
-    from jaxelbow.elbow.params import PARAM_UNITS
+    from jaxelbow.models.elbow.params import PARAM_UNITS
 
     assert run(["simulate", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
@@ -319,7 +319,7 @@ def test_sweep_list_names_every_shipped_sweep(capsys):
 
 
 def test_sweep_accepts_a_shipped_name_and_its_data_references_resolve(work, capsys):
-    from jaxelbow.commands.sweep import resolve_sweep_file
+    from jaxelbow.cli.commands.sweep import resolve_sweep_file
     from jaxelbow.sweep import load_spec
 
     path = resolve_sweep_file("table3_neighbourhood")

@@ -7,10 +7,10 @@ import pytest
 
 from jaxelbow import dataset
 from jaxelbow.cli import main
-from jaxelbow.dataset import (CORRIDOR_COLUMNS, RESPONSE_COLUMNS, ResponseSet, condition_corridors, read_corridors,
+from jaxelbow.formats.dataset import (CORRIDOR_COLUMNS, RESPONSE_COLUMNS, ResponseSet, condition_corridors, read_corridors,
                               read_responses, read_webplotdigitizer, write_corridors, write_responses)
 from jaxelbow.errors import InputError
-from jaxelbow.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN
+from jaxelbow.models.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 VV = DATA / "virtual_volunteers"

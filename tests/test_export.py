@@ -5,7 +5,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from jaxelbow.body.builder import build_model
+from jaxelbow.models.body.builder import build_model
 from jaxelbow.cli import main
 
 
@@ -51,7 +51,7 @@ def _fit_json(tmp_path, params, condition="closed_eye_tensed"):
     import dataclasses
     import json
 
-    from jaxelbow.elbow.protocol import Protocol
+    from jaxelbow.models.elbow.protocol import Protocol
 
     payload = {"schema_version": 4, "parameters": {condition: dict(params._asdict())},
                "protocol": dataclasses.asdict(Protocol()), "subject": {"height_m": 1.80, "forearm_hand_kg": 1.9},
@@ -62,12 +62,12 @@ def _fit_json(tmp_path, params, condition="closed_eye_tensed"):
 
 
 def test_elbow_lsdyna_fragment_parses_and_round_trips(tmp_path, capsys):
-    from jaxelbow.elbow.anthropometry import Subject
-    from jaxelbow.elbow.dynamics import build_plant
-    from jaxelbow.elbow.export import LSDYNA_PARAMETERS
-    from jaxelbow.elbow.presets import preset
-    from jaxelbow.elbow.protocol import Protocol
-    from jaxelbow.lsdyna import CONVERSIONS, parse_keywords
+    from jaxelbow.models.elbow.anthropometry import Subject
+    from jaxelbow.models.elbow.dynamics import build_plant
+    from jaxelbow.models.elbow.export import LSDYNA_PARAMETERS
+    from jaxelbow.models.elbow.presets import preset
+    from jaxelbow.models.elbow.protocol import Protocol
+    from jaxelbow.formats.lsdyna import CONVERSIONS, parse_keywords
 
     params = preset("closed_eye_tensed")._replace(k=2.5, c_ext=1.2, c_flex=0.7, kp=47.3, ki=13.1, kd=0.4,
                                                   latency=0.0412)
@@ -105,10 +105,10 @@ def test_elbow_mjcf_plant_drops_like_the_elbow_model_in_c_mujoco(tmp_path, capsy
     import jax
 
     import jaxelbow as je
-    from jaxelbow.elbow.dynamics import build_plant
-    from jaxelbow.elbow.anthropometry import AVERAGE_SUBJECT
-    from jaxelbow.elbow.protocol import Protocol
-    from jaxelbow.elbow.presets import preset
+    from jaxelbow.models.elbow.dynamics import build_plant
+    from jaxelbow.models.elbow.anthropometry import AVERAGE_SUBJECT
+    from jaxelbow.models.elbow.protocol import Protocol
+    from jaxelbow.models.elbow.presets import preset
 
     params = preset("open_eye_relaxed")._replace(kp=0.0, ki=0.0, kd=0.0, k=2.0, c_flex=0.5, c_ext=0.5)
     out = tmp_path / "elbow.xml"
@@ -120,7 +120,7 @@ def test_elbow_mjcf_plant_drops_like_the_elbow_model_in_c_mujoco(tmp_path, capsy
     ET.fromstring(out.read_text())
     m = mujoco.MjModel.from_xml_path(str(out))
     d = mujoco.MjData(m)
-    from jaxelbow.elbow.anthropometry import Subject
+    from jaxelbow.models.elbow.anthropometry import Subject
 
     subject = Subject(1.80, 1.9)
     d.ctrl[0] = float(build_plant(subject, Protocol()).hold_torque)
@@ -140,10 +140,10 @@ def test_elbow_mjcf_plant_drops_like_the_elbow_model_in_c_mujoco(tmp_path, capsy
 def test_body_lsdyna_fragment_holds_every_joint_and_the_passive_curves(tmp_path, capsys):
     import jax
 
-    from jaxelbow.body.controller import GROUPS, body_preset
-    from jaxelbow.body.export import GROUP_CODES
-    from jaxelbow.body.passive import DOF_NAMES, JOINTS, load_passive, passive_moment
-    from jaxelbow.lsdyna import parse_keywords
+    from jaxelbow.models.body.controller import GROUPS, body_preset
+    from jaxelbow.models.body.export import GROUP_CODES
+    from jaxelbow.models.body.passive import DOF_NAMES, JOINTS, load_passive, passive_moment
+    from jaxelbow.formats.lsdyna import parse_keywords
 
     out = tmp_path / "body.k"
     assert main(["export", "--model", "body", "--format", "lsdyna", "--condition", "braced_unaware",
@@ -185,8 +185,8 @@ def test_body_lsdyna_takes_a_schema_5_body_fit_and_the_elbow_refuses_it(tmp_path
     readers refuse it in one line."""
     import json
 
-    from jaxelbow.body.controller import body_preset
-    from jaxelbow.lsdyna import parse_keywords
+    from jaxelbow.models.body.controller import body_preset
+    from jaxelbow.formats.lsdyna import parse_keywords
 
     p = body_preset("relaxed_unaware")._replace(kp_neck=7.3, latency_spine=0.0205)
     fit = {"schema_version": 5, "model": "body", "parameters": {"relaxed_unaware": dict(p._asdict())},
@@ -209,7 +209,7 @@ def test_body_lsdyna_takes_a_body_fit(tmp_path, capsys):
     replace the preset's for that condition."""
     import json
 
-    from jaxelbow.lsdyna import parse_keywords
+    from jaxelbow.formats.lsdyna import parse_keywords
 
     fit = {"model": "body", "conditions": ["relaxed_unaware"],
            "free": {"kp_neck[relaxed_unaware]": {"value": 7.3}, "latency_spine[relaxed_unaware]": {"value": 0.0205},

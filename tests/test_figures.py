@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from jaxelbow import figures
-from jaxelbow.dataset import ResponseSet, read_corridors
+from jaxelbow.formats.dataset import ResponseSet, read_corridors
 from jaxelbow.errors import InputError
-from jaxelbow.elbow.presets import CONDITION_LABELS, CONDITIONS, PAPER_CORA
+from jaxelbow.models.elbow.presets import CONDITION_LABELS, CONDITIONS, PAPER_CORA
 
 VV = Path(__file__).resolve().parent.parent / "data" / "virtual_volunteers"
 LABEL = "(synthetic virtual volunteers)"

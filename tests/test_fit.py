@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 import jaxelbow as je
-from jaxelbow.dataset import ResponseSet
-from jaxelbow.elbow.model import ELBOW
-from jaxelbow.elbow.structure import paper_structure
+from jaxelbow.formats.dataset import ResponseSet
+from jaxelbow.models.elbow.model import ELBOW
+from jaxelbow.models.elbow.structure import paper_structure
 from jaxelbow.fit import fit, free_structure
 from jaxelbow.reference import reference_from_trace, references_from_responses
-from jaxelbow.elbow.presets import CONDITIONS, PRESETS
+from jaxelbow.models.elbow.presets import CONDITIONS, PRESETS
 
 TRUTH = je.preset("closed_eye_tensed")._replace(kp=62.0, latency=0.041)
 PROTOCOL = je.Protocol()
@@ -96,7 +96,7 @@ def test_bad_input():
 
 def test_fit_command_line(tmp_path, capsys, monkeypatch):
     from jaxelbow.cli import main
-    from jaxelbow.dataset import write_responses
+    from jaxelbow.formats.dataset import write_responses
 
     write_responses(tmp_path / "responses.csv", video_responses(TRUTH))
     out = tmp_path / "out"
@@ -238,8 +238,8 @@ def test_shipped_data_structured_fit_improves_on_its_start_and_reports_sensitivi
     the derivative gain comes out insensitive (as the paper found) next to the proportional gain. (The
     paper's own CORA was scored against its volunteers: not comparable, not tested against.)"""
     from jaxelbow.resources import default_dataset
-    from jaxelbow.dataset import find_responses
-    from jaxelbow.dataset import read_responses
+    from jaxelbow.formats.dataset import find_responses
+    from jaxelbow.formats.dataset import read_responses
     from jaxelbow.fit.analysis import identifiability, sensitivity
     from jaxelbow.reference import score
 

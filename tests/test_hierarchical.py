@@ -3,8 +3,8 @@ shrinkage of what a subject's own data do not determine, bad input."""
 
 import pytest
 
-from jaxelbow.elbow.anthropometry import AVERAGE_SUBJECT
-from jaxelbow.elbow.model import ELBOW
+from jaxelbow.models.elbow.anthropometry import AVERAGE_SUBJECT
+from jaxelbow.models.elbow.model import ELBOW
 from jaxelbow.errors import InputError
 from jaxelbow.fit import fit, make_structure
 from jaxelbow.fit.hierarchical import hierarchical_fit, population_volunteers
@@ -59,7 +59,7 @@ def test_shrinks_what_a_subject_does_not_determine(population):
 
 def test_one_subject_is_refused(tmp_path, capsys):
     from jaxelbow.cli import main
-    from jaxelbow.dataset import ResponseSet, write_responses
+    from jaxelbow.formats.dataset import ResponseSet, write_responses
 
     data, _ = population_volunteers(MEAN, {}, n_subjects=2, seed=1, conditions=CONDS)
     refs = references_from_responses(data, ELBOW.default_protocol)

@@ -1,4 +1,4 @@
-"""ISO-MME test data (jaxelbow/isomme.py): round trip, conventions, commands reading a folder, bad input."""
+"""ISO-MME test data (jaxelbow/formats/isomme.py): round trip, conventions, commands reading a folder, bad input."""
 
 import shutil
 from pathlib import Path
@@ -124,7 +124,7 @@ def test_corridors_and_score_commands_read_a_folder(tmp_path, _cli):
     out = tmp_path / "c.csv"
     p = _cli("corridors", "--data", str(root), "--out", str(out))
     assert p.returncode == 0, p.stderr
-    from jaxelbow.dataset import read_corridors
+    from jaxelbow.formats.dataset import read_corridors
 
     c = read_corridors(out)["open_eye_tensed"]
     mean = -(_z(1.0) + _z(1.1) + _z(0.8) + _z(0.9)) / 4
@@ -132,7 +132,7 @@ def test_corridors_and_score_commands_read_a_folder(tmp_path, _cli):
     # the wrist point is scaled to the grip by the model's radius ratio
     p = _cli("corridors", "--data", str(root), "--out", str(tmp_path / "w.csv"), "--point", "wrist")
     assert p.returncode == 0, p.stderr
-    from jaxelbow.elbow.anthropometry import AVERAGE_SUBJECT, arm_segments
+    from jaxelbow.models.elbow.anthropometry import AVERAGE_SUBJECT, arm_segments
 
     seg = arm_segments(AVERAGE_SUBJECT)
     w = read_corridors(tmp_path / "w.csv")["open_eye_tensed"]
@@ -253,7 +253,7 @@ def test_body_traces_from_a_folder_of_tests(tmp_path):
     twice asks for its code, and --channel NAME=CODE picks it."""
     from types import SimpleNamespace
 
-    from jaxelbow.readers import load_traces
+    from jaxelbow.formats.readers import load_traces
 
     n = 60
     t = np.arange(n) * 1e-3 - 0.01

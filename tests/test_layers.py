@@ -20,12 +20,13 @@ ROOT = Path(jaxelbow.__file__).parent
 #: layer -> module prefixes under jaxelbow (the longest matching prefix decides)
 LAYERS = {
     "core": ("errors", "_io", "_fastmath", "_mjx", "_export_cache", "resources", "control", "integrate", "execution",
-             "loop", "model", "structure", "sampling", "metrics", "cfc", "lsdyna", "wpd", "testdata", "precision"),
-    "models": ("elbow", "body"),
-    "data": ("dataset", "isomme", "readers", "reference", "arclength", "synth", "synth_muscle"),
+             "loop", "model", "structure", "sampling", "metrics", "formats.cfc", "formats.lsdyna", "formats.wpd",
+             "testdata", "precision"),
+    "models": ("models",),
+    "data": ("formats", "reference", "arclength", "synth"),
     "fit": ("fit", "sweep"),
-    "report": ("figures", "htmlreport", "fit.figure"),
-    "cli": ("cli", "commands"),
+    "report": ("report",),
+    "cli": ("cli",),
 }
 ORDER = list(LAYERS)
 
@@ -99,8 +100,8 @@ def test_imports_point_towards_the_core():
 
 
 @pytest.mark.parametrize("source, expect", [
-    ("from ..commands import fit\n", "jaxelbow.commands"),
-    ("def f():\n    from ..cli import main\n", "jaxelbow.cli"),
+    ("from ...cli.commands import fit\n", "jaxelbow.cli.commands"),
+    ("def f():\n    from ...cli import main\n", "jaxelbow.cli"),
     ("import jaxelbow.sweep.runner\n", "jaxelbow.sweep.runner"),
     ("from jaxelbow import cli\n", "jaxelbow.cli"),
 ])
@@ -109,6 +110,6 @@ def test_the_check_sees_every_kind_of_import(tmp_path, source, expect):
     that could not see them could not fail)."""
     f = tmp_path / "m.py"
     f.write_text(source)
-    found = [t for t, _ in _imports("jaxelbow.elbow.m", f, False)]
+    found = [t for t, _ in _imports("jaxelbow.models.elbow.m", f, False)]
     assert found == [expect]
     assert ORDER.index(layer_of(expect)) > ORDER.index("models")

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from jaxelbow import synth, synth_muscle as sm
-from jaxelbow.dataset import PAPER_TABLE2_SD, read_responses
-from jaxelbow.elbow import muscle as mm
-from jaxelbow.elbow.anthropometry import load_subjects
-from jaxelbow.elbow.model import ELBOW
-from jaxelbow.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN
+from jaxelbow.formats.dataset import PAPER_TABLE2_SD, read_responses
+from jaxelbow.models.elbow import muscle as mm
+from jaxelbow.models.elbow.anthropometry import load_subjects
+from jaxelbow.models.elbow.model import ELBOW
+from jaxelbow.models.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN
 from jaxelbow.errors import InputError
 
 VV = Path(__file__).resolve().parent.parent / "data" / "virtual_volunteers"

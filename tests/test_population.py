@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from jaxelbow import InputError
-from jaxelbow.elbow.population import sample_subjects, table1_distribution
+from jaxelbow.models.elbow.population import sample_subjects, table1_distribution
 from jaxelbow.sweep.population import PopulationOptions, first_order_shares, run_population
 
 
@@ -32,7 +32,7 @@ def test_shares_estimator_on_an_additive_function():
 
 
 def test_population_corridors_and_shares(tmp_path):
-    from jaxelbow.dataset import read_corridors, write_corridors
+    from jaxelbow.formats.dataset import read_corridors, write_corridors
 
     res = run_population(["open_eye_tensed"], PopulationOptions(n_subjects=100, seed=2))
     e = res["conditions"]["open_eye_tensed"]
@@ -69,7 +69,7 @@ def test_cli_writes_corridors_summary_and_figure(tmp_path):
 
 def test_forearm_mass_from_body_mass_by_the_anthropometry():
     """--body-mass: m_fh = 0.0223 x body mass (docs/model.md §3) rather than Table 1's GEBOD values."""
-    from jaxelbow.elbow.anthropometry import FOREARM_HAND_PER_BODY_MASS
+    from jaxelbow.models.elbow.anthropometry import FOREARM_HAND_PER_BODY_MASS
 
     res = run_population(["open_eye_tensed"], PopulationOptions(n_subjects=10, seed=1, body_mass_kg=(72.8, 5.7)))
     mean, sd = res["distribution"]["forearm_hand_kg"]

@@ -10,7 +10,7 @@ def test_population_fit_command(tmp_path, capsys):
     import json
 
     from jaxelbow.cli import main
-    from jaxelbow.dataset import read_responses, write_responses
+    from jaxelbow.formats.dataset import read_responses, write_responses
     from jaxelbow.resources import default_dataset
 
     data = read_responses(default_dataset() / "responses_SYNTHETIC.csv")

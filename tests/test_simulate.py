@@ -11,8 +11,8 @@ import pytest
 import jaxelbow as je
 from jaxelbow import Execution
 
-from jaxelbow.elbow.dynamics import build_plant
-from jaxelbow.elbow.presets import BOUNDS, CONDITIONS
+from jaxelbow.models.elbow.dynamics import build_plant
+from jaxelbow.models.elbow.presets import BOUNDS, CONDITIONS
 
 # docs/model.md §6: independent RK4 solution at 10 µs, average subject.
 REFERENCE = {
@@ -21,7 +21,7 @@ REFERENCE = {
     "open_eye_relaxed": (-142.96, 487.0, -22.32),
     "closed_eye_relaxed": (-202.79, 557.0, -24.44),
 }
-from jaxelbow.elbow.model import FIT_PARAMS as FIT_NAMES  # noqa: E402
+from jaxelbow.models.elbow.model import FIT_PARAMS as FIT_NAMES  # noqa: E402
 
 
 def presets_batch(dtype=jnp.float64):

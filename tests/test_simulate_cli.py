@@ -6,7 +6,7 @@ import json
 import pytest
 
 from jaxelbow.cli import main
-from jaxelbow.commands.simulate import CSV_COLUMNS
+from jaxelbow.cli.commands.simulate import CSV_COLUMNS
 
 
 def run(argv):

@@ -15,7 +15,7 @@ import pytest
 
 from jaxelbow import AVERAGE_SUBJECT, CONDITIONS, InputError, Protocol, preset, simulate
 from jaxelbow.sweep import connect_scheduler, load_spec, parse_spec, run_sweep
-from jaxelbow.elbow.model import ELBOW
+from jaxelbow.models.elbow.model import ELBOW
 from jaxelbow.sweep.runner import param_columns
 
 PARAM_COLUMNS = param_columns(ELBOW)
@@ -27,7 +27,7 @@ CHUNK = 16
 @pytest.fixture(scope="module")
 def corridors_csv(tmp_path_factory):
     """A corridors CSV built from the presets (average subject), in the dataset layer's format."""
-    from jaxelbow.dataset import write_corridors
+    from jaxelbow.formats.dataset import write_corridors
     from jaxelbow.metrics import Corridor
 
     path = tmp_path_factory.mktemp("ref") / "corridors.csv"
@@ -191,7 +191,7 @@ def test_table_columns_and_values_match_core_and_metrics(serial_table, corridors
     assert (df["status"] == "ok").all()
     # against the public core (float32) and the exact CORA of the metrics layer
     from jaxelbow import ElbowParams, Subject
-    from jaxelbow.dataset import read_corridors
+    from jaxelbow.formats.dataset import read_corridors
     from jaxelbow.metrics import cora_batch
 
     rows = df.iloc[[0, 5, 30, 61]]

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from jaxelbow import synth, synth_muscle
-from jaxelbow.elbow.anthropometry import load_subjects
+from jaxelbow.models.elbow.anthropometry import load_subjects
 from jaxelbow.cli import main
-from jaxelbow.dataset import read_corridors, read_responses
+from jaxelbow.formats.dataset import read_corridors, read_responses
 from jaxelbow.errors import InputError
-from jaxelbow.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN, PRESETS
+from jaxelbow.models.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN, PRESETS
 
 VV = Path(__file__).resolve().parent.parent / "data" / "virtual_volunteers"
 

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import jaxelbow as je
-from jaxelbow.elbow.model import ELBOW
+from jaxelbow.models.elbow.model import ELBOW
 from jaxelbow.fit import fit, make_structure
 from jaxelbow.fit.uncertainty import laplace, samples_from_responses
 from jaxelbow.reference import references_from_responses
-from jaxelbow.synth import structured_volunteers
+from jaxelbow.synth.pid import structured_volunteers
 
 PROTOCOL = je.Protocol()
 #: generating values inside the bounds and away from the paper's (the fit's first start)
@@ -135,7 +135,7 @@ def test_bad_input(paper_case):
 
 def test_truth_file_errors_name_the_line(tmp_path):
     from jaxelbow.fit.report import read_truth
-    from jaxelbow.synth import TRUTH_FILE
+    from jaxelbow.synth.pid import TRUTH_FILE
 
     assert read_truth(tmp_path / "responses.csv") is None
     (tmp_path / TRUTH_FILE).write_text("# SYNTHETIC\nsubject,condition,trial,truth_k_N_m_per_rad\n"

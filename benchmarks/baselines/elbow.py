@@ -2,7 +2,7 @@
 
 Each baseline takes the same :class:`ElbowParams` batch (flat leaves of shape (B,)), the same
 :class:`Subject` and :class:`Protocol`, and builds its constants from the same
-``jaxelbow.elbow.dynamics.build_plant`` (docs/model.md §3–§4). They return the hand displacement y(t) = r_h sin θ
+``jaxelbow.models.elbow.dynamics.build_plant`` (docs/model.md §3–§4). They return the hand displacement y(t) = r_h sin θ
 [m] at the protocol's output times, shape (B, n_outputs), or its summary (peak, time of peak, final).
 
 * :func:`mjx_hand` — MuJoCo MJX: a hinge with a forearm body whose mass, centre of mass and inertia
@@ -34,10 +34,10 @@ import math
 
 import numpy as np
 
-from jaxelbow.elbow.anthropometry import AVERAGE_SUBJECT, Subject
-from jaxelbow.elbow.dynamics import build_plant
-from jaxelbow.elbow.params import ElbowParams
-from jaxelbow.elbow.protocol import Protocol
+from jaxelbow.models.elbow.anthropometry import AVERAGE_SUBJECT, Subject
+from jaxelbow.models.elbow.dynamics import build_plant
+from jaxelbow.models.elbow.params import ElbowParams
+from jaxelbow.models.elbow.protocol import Protocol
 
 __all__ = ["mjx_model_xml", "mjx_hand", "numba_hand", "numba_summary", "python_hand", "scipy_hand", "plant_constants"]
 
@@ -346,7 +346,7 @@ def _mjx_run(m, pl, protocol, summary):
     from mujoco import mjx
 
     from jaxelbow.control import activation_rate, controller, delay_init, delay_lag, delay_push, delay_read
-    from jaxelbow.elbow.dynamics import passive_torque
+    from jaxelbow.models.elbow.dynamics import passive_torque
     from jaxelbow.loop import SaveAt, run_loop
 
     blend = protocol.damping_blend

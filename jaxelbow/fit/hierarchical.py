@@ -214,10 +214,10 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
                      protocol=None, level: float = LEVEL, max_iter: int = 500, tol: float = 1e-5,
                      progress: bool = True) -> Hierarchical:
     """Fit the population model (module docstring) to every subject of the elbow's ``responses``
-    (a :class:`jaxelbow.dataset.ResponseSet`), starting from the pooled fit ``result`` (its
+    (a :class:`jaxelbow.formats.dataset.ResponseSet`), starting from the pooled fit ``result`` (its
     structure, bounds and values). ``subjects``: {id: Subject} (default Table 1). Needs at least 2
     subjects. :func:`hierarchical_fit_samples` is the same fit of any model's samples."""
-    from ..elbow.anthropometry import load_subjects
+    from ..models.elbow.anthropometry import load_subjects
     from .uncertainty import samples_from_responses
 
     samples = samples_from_responses(responses, {c: references[c] for c in result.structure.conditions})
@@ -444,10 +444,10 @@ def population_volunteers(mean: Mapping[str, float], spread_u: Mapping[str, floa
             raise InputError(f"{name}={n!r} must be an integer >= 1")
     check_nonnegative("noise_sd", noise_sd)
     check_positive("frame_rate", frame_rate)
-    from ..dataset import ResponseSet
-    from ..elbow.model import ELBOW
-    from ..elbow.protocol import Protocol
-    from ..synth import _video
+    from ..formats.dataset import ResponseSet
+    from ..models.elbow.model import ELBOW
+    from ..models.elbow.protocol import Protocol
+    from ..synth.pid import _video
     from ..structure import make_structure
 
     st = make_structure(ELBOW, structure)

@@ -124,9 +124,9 @@ def read_truth(responses_path) -> dict | None:
     from pathlib import Path
 
     from ..errors import InputError
-    from ..synth import TRUTH_FILE
-    from ..synth_muscle import TRUTH_FILE as MUSCLE_FILE
-    from ..elbow.model import FIT_PARAMS
+    from ..synth.pid import TRUTH_FILE
+    from ..synth.muscle import TRUTH_FILE as MUSCLE_FILE
+    from ..models.elbow.model import FIT_PARAMS
 
     folder = Path(responses_path).parent
     if (folder / TRUTH_FILE).is_file() and (folder / MUSCLE_FILE).is_file():

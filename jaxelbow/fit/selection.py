@@ -72,7 +72,7 @@ class HeldOut:
 def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, conditions: Sequence[str] | None = None,
             protocol=None, **kw) -> list[dict]:
     """One row per candidate structure (module docstring) on test responses of several trials (the
-    elbow's :class:`jaxelbow.dataset.ResponseSet`): every trial for the fit, and trial 1 against
+    elbow's :class:`jaxelbow.formats.dataset.ResponseSet`): every trial for the fit, and trial 1 against
     trial 2 held out. :func:`compare_references` is the same for any references and samples."""
     from ..reference import references_from_responses
 

@@ -99,7 +99,7 @@ def _in_window(t, t0: float, t1: float):
 
 
 def samples_from_responses(responses, references: Mapping, *, channel: str = "hand_y") -> Samples:
-    """The samples of ``responses`` (a :class:`jaxelbow.dataset.ResponseSet`) inside each
+    """The samples of ``responses`` (a :class:`jaxelbow.formats.dataset.ResponseSet`) inside each
     reference's scoring window, as recorded (no resampling)."""
     out = {}
     for c, ref in references.items():

@@ -2,7 +2,7 @@
 the share of the response variance due to anthropometry vs control (issue item 4).
 
 What is sampled, how it becomes parameters and what is summarised is the model's own
-``population`` design (:mod:`jaxelbow.elbow.population`, :mod:`jaxelbow.body.population`): its
+``population`` design (:mod:`jaxelbow.models.elbow.population`, :mod:`jaxelbow.models.body.population`): its
 ``distribution``, ``subjects``, ``controls`` and ``params``, its scalar ``outputs`` and its
 ``corridor_channels``. This module runs any design through one pipeline.
 
@@ -189,7 +189,7 @@ def plot_population(path, results: dict, corridors: dict | None, *, reference_la
     import matplotlib.pyplot as plt
 
     from .._io import atomic_path
-    from ..elbow.presets import CONDITION_LABELS
+    from ..models.elbow.presets import CONDITION_LABELS
 
     conds = list(results["conditions"])
     ncol = 2 if len(conds) > 1 else 1

@@ -375,7 +375,7 @@ def _reference(spec: SweepSpec):
 def _trace_references(spec: SweepSpec, opts, interval) -> dict:
     """``{condition: Reference}`` of body test traces (``[reference] traces``), each condition's
     channels (the file's, or ``channels``) on its own interval: they are scored on the host."""
-    from ..body.data import read_body_traces
+    from ..models.body.data import read_body_traces
     from ..model import get_model
     from ..reference import reference_from_traces
 

@@ -46,7 +46,7 @@ import numpy as np
 from .._io import number_value as _number
 from ..errors import InputError
 from ..model import get_model, missing_members
-from ..elbow.protocol import Protocol
+from ..models.elbow.protocol import Protocol
 
 __all__ = [
     "Axis", "SubjectEntry", "ReferenceSpec", "OutputSpec", "SweepSpec", "load_spec", "parse_spec",

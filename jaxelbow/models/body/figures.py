@@ -1,0 +1,195 @@
+"""Figures of whole-body runs: stick figures at keyframes and the channels' time histories.
+
+:func:`plot_body_run` draws a sagittal (x forward, up) and a frontal (y right, up) stick figure at
+0, 100, 200, … ms up to 800 ms (colour from early to late), and the time histories of the forward displacement of
+head CoG, T1, upper sternum and pelvis, the head and torso flexion, and the belt force. Positions are
+relative to the vehicle (the J211 frame, shown with up = −z so the occupant stands upright). Where
+``literature`` is set (the shipped braking scenario), the peak head and chest forward displacement of
+Carlsson & Davidsson (2011) in real-traffic braking are drawn as mean ± SD bars beside the curves:
+context, not a corridor (their load was milder and longer than the 1.1 g pulse).
+Files are written through :func:`jaxelbow._io.atomic_path` with the Agg backend.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..._io import atomic_path
+from ...errors import InputError
+from ...model import display_unit
+
+__all__ = ["plot_body_run", "plot_population_fit", "STICK_CHAINS", "keyframe_times", "stick_views", "MAX_KEYFRAMES"]
+
+#: At most this many stick-figure keyframes, spread over the whole record at a round spacing.
+MAX_KEYFRAMES = 10
+_KEYFRAME_STEPS_S = (0.05, 0.1, 0.2, 0.25, 0.5, 1.0, 2.0)
+#: A view is drawn where the head's range of motion along its axis is at least this share of the larger one.
+VIEW_SHARE = 0.3
+
+
+def keyframe_times(t_end: float) -> np.ndarray:
+    """Keyframe times [s] from 0 to the record's end ``t_end``: the finest round spacing
+    (50, 100, 200, 250, 500 ms, 1 s, 2 s) that gives at most :data:`MAX_KEYFRAMES` frames."""
+    for step in _KEYFRAME_STEPS_S:
+        if int(t_end / step + 1e-9) + 1 <= MAX_KEYFRAMES:
+            break
+    return np.arange(0.0, t_end + 1e-9, step)
+
+
+def stick_views(out) -> tuple[str, ...]:
+    """The stick-figure views that show the motion: "sagittal" where the head moves forward or back,
+    "frontal" where it moves sideways (each drawn where its range is at least :data:`VIEW_SHARE` of
+    the larger): braking gives the sagittal view, a lane change or cornering the frontal one, a
+    combined manoeuvre both."""
+    head = np.asarray(out.points)[:, 0] * 1e3
+    fwd, lat = float(np.ptp(head[:, 0])), float(np.ptp(head[:, 1]))
+    if max(fwd, lat) <= 1e-9:  # no motion (a run without load): the side view
+        return ("sagittal",)
+    return tuple(v for v, r in (("sagittal", fwd), ("frontal", lat)) if r >= VIEW_SHARE * max(fwd, lat))
+
+# indices into BodyOutputs.stick: 0..14 segment origins (SEGMENTS order), then STICK_SITES
+_SEG = {s: i for i, s in enumerate(("pelvis", "abdomen", "thorax", "neck", "head", "upper_arm_r", "forearm_hand_r",
+                                    "upper_arm_l", "forearm_hand_l", "thigh_r", "shank_r", "foot_r", "thigh_l",
+                                    "shank_l", "foot_l"))}
+_SITE = {s: 15 + i for i, s in enumerate(("grip_r", "grip_l", "toe_r", "toe_l", "head_cg"))}
+_P = {**_SEG, **_SITE}
+#: Polylines of the stick figure (names of segment origins and sites).
+STICK_CHAINS = (
+    ("pelvis", "abdomen", "thorax", "neck", "head", "head_cg"),
+    ("neck", "upper_arm_r", "forearm_hand_r", "grip_r"),
+    ("neck", "upper_arm_l", "forearm_hand_l", "grip_l"),
+    ("thigh_r", "shank_r", "foot_r", "toe_r"),
+    ("thigh_l", "shank_l", "foot_l", "toe_l"),
+    ("thigh_r", "pelvis", "thigh_l"),
+)
+
+# literature context for 1.1 g-class braking: (mean, SD) peak forward displacement [mm]
+_CARLSSON_2011 = {"head": (97.0, 47.0), "chest": (55.0, 26.0)}
+
+
+def _check_order():
+    from .anthropometry import SEGMENTS
+    from .rollout import STICK_SITES
+
+    if tuple(_SEG) != tuple(SEGMENTS) or tuple(_SITE) != tuple(STICK_SITES):
+        raise InputError("stick-figure point order differs from the rollout's (jaxelbow.models.body.figures)")
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path):
+    plt = _plt()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format=str(path).rsplit(".", 1)[-1] if "." in str(path) else "png")
+    plt.close(fig)
+
+
+def plot_body_run(path, out, title: str, *, literature: bool = False, views=None):
+    """Stick figures and channel histories of one run (:class:`jaxelbow.models.body.rollout.BodyOutputs`
+    with ``save="trajectory"``): the stick ``views`` (default :func:`stick_views`: the view that
+    shows the motion) at keyframes over the whole record (:func:`keyframe_times`), then forward and
+    lateral excursions, flexion and lean, and the belt force. Returns the figure (closed, axes
+    inspectable: the stick views first)."""
+    _check_order()
+    if out.stick is None:
+        raise InputError("the figure needs the stick-figure points: simulate with save='trajectory'")
+    stick = np.asarray(out.stick)
+    if stick.ndim != 3:
+        raise InputError("plot_body_run takes the outputs of one parameter set")
+    plt = _plt()
+    from matplotlib import cm
+
+    t = np.asarray(out.time)
+    keys = sorted({int(np.argmin(np.abs(t - tk))) for tk in keyframe_times(float(t[-1]))})
+    colours = cm.viridis(np.linspace(0, 1, len(keys)))
+    views = stick_views(out) if views is None else tuple(views)
+    for v in views:
+        if v not in ("sagittal", "frontal"):
+            raise InputError(f"view {v!r}; valid: sagittal, frontal")
+    axis = {"sagittal": (0, "x forward [mm]", "sagittal"), "frontal": (1, "y right [mm]", "frontal, from behind")}
+    # each view as wide as its drawing is (equal axes: the same mm per inch in every view), the
+    # histories beside them
+    pts_k = stick[keys] * 1e3
+    height = float(np.ptp(pts_k[..., 2])) or 1.0
+    widths = [max(float(np.ptp(pts_k[..., axis[v][0]])), 0.3 * height) / height for v in views]
+    fig = plt.figure(figsize=(7.0 * sum(widths) + 4.8, 8.0), constrained_layout=True)  # the views ~7 in tall
+    grid = fig.add_gridspec(3, len(views) + 1, height_ratios=(1.4, 1, 1), width_ratios=[7.0 * w for w in widths] + [4.8])
+    stick_axes = [fig.add_subplot(grid[:, i]) for i in range(len(views))]
+    ax_x, ax_a, ax_b = (fig.add_subplot(grid[i, len(views)]) for i in range(3))
+    fig.suptitle(title)
+    for k, col in zip(keys, colours):
+        p = stick[k] * 1e3  # J211 [mm]
+        for ax, v in zip(stick_axes, views):
+            for chain in STICK_CHAINS:
+                idx = [_P[n] for n in chain]
+                ax.plot(p[idx, axis[v][0]], -p[idx, 2], color=col, lw=1.2)
+        stick_axes[0].plot([], [], color=col, label=f"{t[k] * 1e3:.0f} ms")
+    for ax, v in zip(stick_axes, views):
+        ax.set_aspect("equal")
+        ax.set_xlabel(axis[v][1])
+        ax.set_ylabel("up (−z) [mm]")
+        ax.set_title(f"{axis[v][2]} (relative to the vehicle)", fontsize=10)
+        ax.grid(alpha=0.3)
+    stick_axes[0].legend(fontsize=7, loc="lower left", ncol=2)
+    t_ms = t * 1e3
+    pts = np.asarray(out.points) * 1e3
+    for i, (name, lab) in enumerate((("head", "head CoG"), ("t1", "T1"), ("chest", "upper sternum"),
+                                     ("pelvis", "pelvis (H-point)"))):
+        ax_x.plot(t_ms, pts[:, i, 0], label=lab, color=f"C{i}")
+        if name in ("head", "pelvis"):  # lateral (J211 y, to the right): dashed
+            ax_x.plot(t_ms, pts[:, i, 1], color=f"C{i}", ls="--", lw=1.0)  # said by the axis label
+        if literature and name in _CARLSSON_2011:
+            m, sd = _CARLSSON_2011[name]
+            ax_x.errorbar([t_ms[-1] * (1.04 + 0.03 * i)], [m], yerr=[sd], fmt="s", color=f"C{i}", capsize=3,
+                          label=f"{lab}: real-traffic braking peak ± SD (Carlsson & Davidsson 2011; milder load)")
+    ax_x.set_ylabel("forward, right (--) [mm]")
+    ax_x.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False)
+    ax_a.plot(t_ms, -np.degrees(np.asarray(out.head_angle)[:, 1]), label="head", color="C0")
+    ax_a.plot(t_ms, -np.degrees(np.asarray(out.torso_angle)[:, 1]), label="torso (thorax)", color="C1")
+    # J211 roll (about x forward, y right, z down): positive lowers the right side
+    ax_a.plot(t_ms, np.degrees(np.asarray(out.head_angle)[:, 0]), color="C0", ls="--", lw=1.0, label="head, lean right")
+    ax_a.plot(t_ms, np.degrees(np.asarray(out.torso_angle)[:, 0]), color="C1", ls="--", lw=1.0,
+              label="torso, lean right")
+    ax_a.set_ylabel("flexion, lean right (--) [deg]")
+    ax_a.legend(fontsize=7)
+    ax_b.plot(t_ms, np.asarray(out.belt_force), color="k")
+    ax_b.set_ylabel("belt force [N]")
+    ax_b.set_xlabel("time [ms]")
+    for ax in (ax_x, ax_a, ax_b):
+        ax.grid(alpha=0.3)
+        ax.axvline(0, color="0.6", lw=0.8)
+    _save(fig, path)
+    return fig
+
+
+def plot_population_fit(path, t, tests, fitted, median, channels, title: str, *, units) -> None:
+    """The body population fit's figure: per channel (a column) each occupant's (first) test (dots) and
+    the response of its own fitted values (a line of the same colour), and the response of the
+    population medians on the reference occupant (black, dashed). ``tests`` = {occupant: {channel:
+    (time [s], value [SI])}}, ``fitted`` = {occupant: {channel: (n,)}} on ``t`` [s], ``median`` =
+    {channel: (n,)}; ``units``: each channel's SI unit (drawn in mm or deg)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(channels), figsize=(max(4.6 * len(channels), 8.0), 3.9), constrained_layout=True,
+                             squeeze=False)
+    for ax, ch in zip(axes[0], channels):
+        scale, unit = display_unit(units[ch])
+        for i, s in enumerate(sorted(tests)):
+            tt, yy = tests[s][ch]
+            ax.plot(np.asarray(tt) * 1e3, np.asarray(yy) * scale, ".", ms=3, color=f"C{i % 10}")
+            ax.plot(np.asarray(t) * 1e3, np.asarray(fitted[s][ch]) * scale, "-", lw=1.0, color=f"C{i % 10}",
+                    label=f"occupant {s}")
+        ax.plot(np.asarray(t) * 1e3, np.asarray(median[ch]) * scale, "k--", lw=1.6, label="population medians")
+        ax.set_title(ch, fontsize=10)
+        ax.set_xlabel("time after the onset [ms]")
+        ax.set_ylabel(f"{ch} [{unit}]")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="best")
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)
