@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from scipy.stats import binom  # noqa: E402
 
 from benchmarks import _results  # noqa: E402
-from jaxelbow.models.body.data import SYNTHETIC_TRUTH, synthetic_body_traces  # noqa: E402
+from jaxelbow.synth.body import SYNTHETIC_TRUTH, synthetic_body_traces  # noqa: E402
 from jaxelbow.models.body.model import BODY  # noqa: E402
 from jaxelbow.models.body.rollout import BodyProtocol  # noqa: E402
 from jaxelbow.models.body.scenario import load_scenario  # noqa: E402

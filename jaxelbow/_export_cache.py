@@ -22,11 +22,15 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.metadata
 import logging
 import os
 import pickle
 from pathlib import Path
 from typing import Callable
+
+from .errors import InputError
+from .resources import data_dir
 
 __all__ = ["cached", "cache_dir"]
 
@@ -41,13 +45,9 @@ def cache_dir() -> Path | None:
 
 @functools.lru_cache(maxsize=1)
 def _package_hash() -> str:
-    import importlib.metadata
-
-    import jax
-    import jaxlib
-    import mujoco
-
-    from .resources import data_dir
+    import jax  # deferred: JAX on first use
+    import jaxlib  # deferred: JAX on first use
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
@@ -82,7 +82,7 @@ def cached(fn: Callable, key) -> Callable:
 
     @functools.wraps(fn)
     def call(*args):
-        import jax
+        import jax  # deferred: JAX on first use
 
         leaves, tree = jax.tree.flatten(args)
         if any(isinstance(x, jax.core.Tracer) for x in leaves):
@@ -113,10 +113,8 @@ def _load_or_export(fn, key, tree, sig, leaves, where: Path):
     The file is named by (key, sig); its first line holds the package hash, so a changed package
     overwrites the file instead of adding one. Errors raised by ``fn`` while it is traced (bad
     input) propagate as they are."""
-    import jax
-    from jax import export
-
-    from .errors import InputError
+    import jax  # deferred: JAX on first use
+    from jax import export  # deferred: JAX on first use
 
     path = where / (hashlib.sha256(repr((key, sig)).encode()).hexdigest()[:32] + ".bin")
     stamp = _package_hash().encode()

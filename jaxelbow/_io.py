@@ -150,7 +150,7 @@ def progress(iterable: Iterable | None = None, *, total: int | None = None, desc
     stream = file if file is not None else sys.stderr
     isatty = getattr(stream, "isatty", None)
     if enabled and isatty is not None and isatty():
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # deferred: tqdm, progress bars only
 
         return tqdm(iterable, total=total, desc=desc or None, unit=unit, initial=initial, file=stream, **tqdm_kwargs)
     return _LineProgress(iterable, total, desc, unit, initial, stream, enabled)

@@ -18,5 +18,5 @@ def mjx():
     mod = sys.modules.get("mujoco.mjx")
     if mod is None:
         with contextlib.redirect_stdout(sys.stderr):
-            from mujoco import mjx as mod
+            from mujoco import mjx as mod  # deferred: MuJoCo, when a model is built
     return mod

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._io import progress as _progress
-from ._io import write_csv
+from ._io import progress as _progress, write_csv
 from .errors import InputError
+from .formats.dataset import condition_corridors, resample_trials
 
 __all__ = ["ArcCorridor", "arcgen_corridors", "write_arc_corridors", "ARC_COLUMNS"]
 
@@ -52,7 +52,7 @@ class ArcCorridor:
 
 def _arcgen():
     try:
-        from arcgen import arcgen
+        from arcgen import arcgen  # deferred: the optional arcgen extra (GPL)
     except ImportError:
         raise InputError("--method arcgen needs the optional ARCGen package (GPL-3.0): "
                          "pip install 'jaxelbow[arcgen]' (or: pip install arcgen-python)") from None
@@ -68,7 +68,6 @@ def arcgen_corridors(responses, *, grid_dt: float = 0.001, average_trials: bool 
     squares grid); ``warp_points``: its ``nWarpCtrlPts`` (0: no registration); ``t_start``/``t_end``:
     the signals' time window, as for :func:`jaxelbow.formats.dataset.condition_corridors`; ``progress``: a
     progress display on stderr, one step per corridor (ARCGen takes up to minutes a condition)."""
-    from .formats.dataset import condition_corridors, resample_trials
 
     arcgen = _arcgen()
     for name, v in (("n_points", n_points), ("resolution", resolution)):

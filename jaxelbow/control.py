@@ -36,6 +36,7 @@ step::
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple, Sequence
 
 import jax
@@ -85,7 +86,6 @@ def controller(error, error_rate, error_integral, kp, ki, kd, bias=0.0, *, activ
 def delay_length(max_latency: float, dt: float) -> int:
     """Rows of a delay line holding lags up to ``max_latency``: 0 … ceil(max_latency/dt), plus
     the next row for the interpolation."""
-    import math
 
     return int(math.ceil(max_latency / dt - 1e-9)) + 2
 

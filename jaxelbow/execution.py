@@ -30,6 +30,7 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, PartitionSpec
 
 from .errors import InputError
 
@@ -110,7 +111,6 @@ def sort_batch(args, key) -> tuple[Any, Callable]:
 
 def device_mesh(n: int):
     """A one-axis mesh ("sets") over the first ``n`` devices."""
-    from jax.sharding import Mesh
 
     return Mesh(np.array(jax.devices()[:n]), ("sets",))
 
@@ -118,7 +118,6 @@ def device_mesh(n: int):
 def shard(fn: Callable, n_devices: int, in_specs=None, out_specs=None) -> Callable:
     """``fn`` run by ``shard_map`` over ``n_devices`` devices, each on its own slice of the leading
     axis (the default specs), or as ``in_specs``/``out_specs`` say (axis name "sets")."""
-    from jax.sharding import PartitionSpec
 
     spec = PartitionSpec("sets")
     return jax.shard_map(fn, mesh=device_mesh(n_devices), in_specs=spec if in_specs is None else in_specs,

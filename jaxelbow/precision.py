@@ -24,20 +24,20 @@ __all__ = ["analysis", "batch", "is_float64"]
 
 def analysis():
     """A context in which new arrays and compiled programs are float64 (module docstring)."""
-    import jax  # here, not at import: the command line answers a bad option before JAX is imported
+    import jax  # deferred: JAX on first use (the command line answers a bad option before JAX is imported)
 
     return jax.enable_x64(True)
 
 
 def batch():
     """A context in which new arrays and compiled programs are float32 (module docstring)."""
-    import jax
+    import jax  # deferred: JAX on first use
 
     return jax.enable_x64(False)
 
 
 def is_float64() -> bool:
     """Whether the current context computes in float64."""
-    import jax
+    import jax  # deferred: JAX on first use
 
     return bool(jax.config.jax_enable_x64)

@@ -32,8 +32,12 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .errors import InputError
-from .metrics import CoraOptions, CoraRating, Corridor, cora_batch, soft_cora_ratings
+from .formats import dataset
+from .formats.dataset import condition_corridors, resample_trials
+from .metrics import CoraOptions, CoraRating, Corridor, IsoRating, cora_batch, iso18571, soft_cora_ratings
+from .metrics.cora import band_curves
 from .metrics.surrogate import SoftCoraOptions
+from .testdata import trace_sd
 
 __all__ = ["MODES", "ChannelReference", "Reference", "score", "iso_score", "reference_from_trace", "reference_from_traces",
            "references_from_traces",
@@ -103,7 +107,6 @@ class Reference:
     def bands(self, name: str | None = None) -> np.ndarray:
         """(4, n) band curves (inner lower/upper, outer lower/upper) of a channel: its corridors in
         mode "corridors", else CORA's a_0/b_0 bands around the mean."""
-        from .metrics.cora import band_curves
 
         ch = self.channels[0] if name is None else self.channel(name)
         if self.mode == "corridors":
@@ -117,7 +120,7 @@ def _rate(rating, ref: Reference, ch: ChannelReference, y, **kw) -> CoraRating:
         return rating(ch.mean, y, dt=ref.dt, options=opts, t0=t0, **kw)
     if ref.mode == "corridors":
         return rating(None, y, dt=ref.dt, options=opts, corridor=ch.corridor, t0=t0, **kw)
-    import jax.numpy as jnp
+    import jax.numpy as jnp  # deferred: JAX on first use
 
     rs = [rating(tr, y, dt=ref.dt, options=opts, t0=t0, **kw) for tr in ch.trials]
     return CoraRating(*(jnp.mean(jnp.stack([getattr(r, f) for r in rs]), axis=0) for f in CoraRating._fields))
@@ -130,7 +133,7 @@ def score(reference: Reference, response, method: str = "exact", *, soft: SoftCo
     ``(B, n_outputs)`` array for a one-channel reference (1-D: B = 1). ``method``: ``"exact"`` or
     ``"soft"`` (differentiable; use under ``jax.grad``). The dtype of the response is kept.
     """
-    import jax.numpy as jnp
+    import jax.numpy as jnp  # deferred: JAX on first use
 
     if method not in ("exact", "soft"):
         raise InputError(f"unknown scoring method {method!r}; valid: exact, soft")
@@ -260,7 +263,6 @@ def references_from_responses(responses, protocol, *, conditions: Sequence[str] 
     corridors over subjects, and the individual trials, on the protocol's output grid inside every
     trial's own time range. The statistics are taken on a ``grid_dt`` grid (default: the
     protocol's output step) and interpolated onto the output samples. Needs at least 2 subjects."""
-    from .formats.dataset import condition_corridors, resample_trials
 
     if len(responses.subjects()) < 2:
         raise InputError(f"{responses.source}: {len(responses.subjects())} subject(s); "
@@ -295,7 +297,6 @@ def csv_header(path) -> list[str]:
 def read_corridor_source(path) -> tuple[str, Path]:
     """What a test-data path holds: ("corridors" | "responses", file). A dataset directory must hold
     one ``corridors*.csv`` (preferred) or one ``responses*.csv``."""
-    from .formats import dataset
 
     path = Path(path)
     if not path.exists():
@@ -324,7 +325,6 @@ def load_references(path, protocol, *, prefer: str = "corridors", **kwargs) -> d
     A directory holding both kinds uses ``prefer`` ("corridors": the published curves;
     "responses": the trials, needed by mode "trials"). Keyword arguments go to the builders.
     """
-    from .formats import dataset
 
     p = Path(path)
     grid_dt = kwargs.pop("grid_dt", None)
@@ -342,7 +342,6 @@ def load_references(path, protocol, *, prefer: str = "corridors", **kwargs) -> d
 def iso_score(reference: Reference, response):
     """ISO/TS 18571 of one simulated response (``{channel: (n_outputs,)}`` or one array) against
     the reference's mean curves: the channels' ratings combined with the channel weights."""
-    from .metrics import IsoRating, iso18571
 
     if not isinstance(response, Mapping):
         response = {reference.channels[0].name: response}
@@ -371,7 +370,6 @@ def references_from_traces(traces: Mapping, *, conditions: Sequence[str], channe
     """{condition: Reference} of ``channels`` of test traces ``{condition: {channel: (time, value)}}``
     (weighted by ``weights``; a :class:`jaxelbow.testdata.TestTraces` with published SDs gives
     corridor-mode references); one line naming ``source`` where a condition or a channel has no trace."""
-    from .testdata import trace_sd
 
     refs = {}
     for c in conditions:

@@ -223,7 +223,8 @@ def test_laplace_intervals_of_a_body_fit_cover_the_generating_values():
     model at the demonstration's generating values, with noise), the fit's result placed 5 % off the
     truth; the MAP search converges and each 95 % interval covers its generating value, with one noise
     SD per condition and channel, near the noise that made the traces."""
-    from jaxelbow.models.body.data import CHANNEL_UNITS, SYNTHETIC_NOISE, SYNTHETIC_TRUTH, synthetic_body_traces
+    from jaxelbow.models.body.data import CHANNEL_UNITS
+    from jaxelbow.synth.body import SYNTHETIC_NOISE, SYNTHETIC_TRUTH, synthetic_body_traces
     from jaxelbow.cli.commands.body import vehicle_scenario
     from jaxelbow.fit.optimize import FitResult
     from jaxelbow.fit.uncertainty import laplace, samples_from_traces

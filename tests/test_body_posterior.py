@@ -3,7 +3,7 @@ reports its R-hat honestly (a converged body posterior takes hours, docs/body.md
 
 import numpy as np
 
-from jaxelbow.models.body.data import SYNTHETIC_TRUTH, synthetic_body_traces
+from jaxelbow.synth.body import SYNTHETIC_TRUTH, synthetic_body_traces
 from jaxelbow.models.body.model import BODY
 from jaxelbow.models.body.rollout import BodyProtocol
 from jaxelbow.reference import reference_from_traces

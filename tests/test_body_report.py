@@ -6,7 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from jaxelbow.models.body.data import SYNTHETIC_TRUTH, synthetic_body_traces, write_body_traces
+from jaxelbow.models.body.data import write_body_traces
+from jaxelbow.synth.body import SYNTHETIC_TRUTH, synthetic_body_traces
 from jaxelbow.models.body.model import BODY
 from jaxelbow.models.body.rollout import BodyProtocol
 from jaxelbow.reference import reference_from_traces

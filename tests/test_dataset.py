@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxelbow import dataset
+from jaxelbow.formats import dataset
 from jaxelbow.cli import main
 from jaxelbow.formats.dataset import (CORRIDOR_COLUMNS, RESPONSE_COLUMNS, ResponseSet, condition_corridors, read_corridors,
                               read_responses, read_webplotdigitizer, write_corridors, write_responses)

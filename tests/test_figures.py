@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxelbow import figures
+from jaxelbow.report import figures
 from jaxelbow.formats.dataset import ResponseSet, read_corridors
 from jaxelbow.errors import InputError
 from jaxelbow.models.elbow.presets import CONDITION_LABELS, CONDITIONS, PAPER_CORA

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxelbow import isomme
+from jaxelbow.formats import isomme
 from jaxelbow.errors import InputError
 
 HAND = isomme.channel_code("HAND", "DS", "Z", fine1="RI")

@@ -113,3 +113,37 @@ def test_the_check_sees_every_kind_of_import(tmp_path, source, expect):
     found = [t for t, _ in _imports("jaxelbow.models.elbow.m", f, False)]
     assert found == [expect]
     assert ORDER.index(layer_of(expect)) > ORDER.index("models")
+
+
+def _local_imports(path: Path):
+    """(line number, source line) of every import statement inside a function."""
+    src = path.read_text(encoding="utf-8")
+    lines = src.split("\n")
+    for fn in ast.walk(ast.parse(src)):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(fn):
+                if isinstance(node, (ast.Import, ast.ImportFrom)):
+                    yield node.lineno, lines[node.lineno - 1]
+
+
+def test_a_function_local_import_in_the_library_says_why():
+    """Below the command line, an import inside a function only defers a heavy or optional dependency,
+    and says so (``# deferred: why``); anything else is imported at the top, where a cycle would show.
+    The command line (``jaxelbow.cli``) defers the library by design, so that ``--help`` and input
+    errors answer before JAX is imported (its module docstring)."""
+    silent = []
+    for name, path, _ in _modules():
+        if layer_of(name) == "cli":
+            continue
+        for lineno, line in _local_imports(path):
+            if "# deferred:" not in line:
+                silent.append(f"{path.relative_to(ROOT.parent)}:{lineno}: {line.strip()}")
+    assert not silent, "function-local imports without a reason:\n" + "\n".join(silent)
+
+
+def test_the_reason_check_sees_a_silent_local_import(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("import numpy\n\ndef f():\n    import scipy.stats  # deferred: slow\n    from .x import y\n")
+    found = [line.strip() for _, line in _local_imports(f)]
+    assert found == ["import scipy.stats  # deferred: slow", "from .x import y"]
+    assert ["# deferred:" in line for line in found] == [True, False]

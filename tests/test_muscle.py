@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxelbow import synth, synth_muscle as sm
+from jaxelbow.synth import muscle as sm, pid as synth
 from jaxelbow.formats.dataset import PAPER_TABLE2_SD, read_responses
 from jaxelbow.models.elbow import muscle as mm
 from jaxelbow.models.elbow.anthropometry import load_subjects

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxelbow import synth, synth_muscle
+from jaxelbow.synth import muscle as synth_muscle, pid as synth
 from jaxelbow.models.elbow.anthropometry import load_subjects
 from jaxelbow.cli import main
 from jaxelbow.formats.dataset import read_corridors, read_responses

@@ -11,6 +11,7 @@ from jaxelbow.models.elbow.model import ELBOW
 from jaxelbow.fit import fit, make_structure
 from jaxelbow.fit.uncertainty import laplace, samples_from_responses
 from jaxelbow.reference import references_from_responses
+from jaxelbow.formats.dataset import ResponseSet
 from jaxelbow.synth.pid import structured_volunteers
 
 PROTOCOL = je.Protocol()
@@ -206,7 +207,7 @@ def test_model_selection_prefers_the_generating_structure():
     with pytest.raises(je.InputError, match="unknown structure 'nope'"):
         compare(data, ELBOW, ("nope",), progress=False)
     with pytest.raises(je.InputError, match="no trial 2"):
-        only_first = je.dataset.ResponseSet.from_traces({k: v for k, v in data.items() if k[2] == 1})
+        only_first = ResponseSet.from_traces({k: v for k, v in data.items() if k[2] == 1})
         compare(only_first, ELBOW, ("paper",), progress=False)
 
 

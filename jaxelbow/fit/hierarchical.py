@@ -55,11 +55,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..errors import InputError
+from .. import precision
+from .._io import progress as progress_bar
+from ..errors import InputError, check_nonnegative, check_positive
+from ..formats.dataset import ResponseSet
+from ..models.elbow.anthropometry import load_subjects
+from ..models.elbow.model import ELBOW
+from ..models.elbow.protocol import Protocol
+from ..structure import make_structure
+from ..synth.pid import _video
 from .optimize import FitResult
 from .transforms import to_bounded
-from .uncertainty import LEVEL, _lm, _unconstrained
-from .. import precision
+from .uncertainty import LEVEL, _lm, _unconstrained, samples_from_responses
 
 __all__ = ["Hierarchical", "hierarchical_fit", "hierarchical_fit_samples", "population_volunteers"]
 
@@ -217,8 +224,6 @@ def hierarchical_fit(result: FitResult, responses, references: Mapping, subjects
     (a :class:`jaxelbow.formats.dataset.ResponseSet`), starting from the pooled fit ``result`` (its
     structure, bounds and values). ``subjects``: {id: Subject} (default Table 1). Needs at least 2
     subjects. :func:`hierarchical_fit_samples` is the same fit of any model's samples."""
-    from ..models.elbow.anthropometry import load_subjects
-    from .uncertainty import samples_from_responses
 
     samples = samples_from_responses(responses, {c: references[c] for c in result.structure.conditions})
     return hierarchical_fit_samples(result, samples, dict(load_subjects() if subjects is None else subjects),
@@ -231,9 +236,11 @@ def hierarchical_fit_samples(result: FitResult, samples, subjects: Mapping, *, p
     (:class:`jaxelbow.fit.uncertainty.Samples`, one noise SD per segment: a condition, or a condition
     and channel), each simulated with its own anthropometry ``subjects`` = {id: the model's
     Subject}, starting from the pooled fit ``result``. Needs at least 2 subjects."""
-    from scipy.stats import chi2, norm, t as student
-
-    from .._io import progress as progress_bar
+    from scipy.stats import (  # deferred: SciPy submodule, slow to import
+        chi2,
+        norm,
+        t as student,  # deferred: SciPy submodule, slow to import
+    )
 
     if not (isinstance(level, float) and 0 < level < 1):
         raise InputError(f"level={level!r} must lie between 0 and 1")
@@ -437,18 +444,12 @@ def population_volunteers(mean: Mapping[str, float], spread_u: Mapping[str, floa
     structure's PID model, the average subject, 30 frames/s video with noise. The recovery case
     for :func:`hierarchical_fit` (pass it ``subjects={s: AVERAGE_SUBJECT for s in values}``: these
     subjects are not Table 1's). Returns (ResponseSet, {subject: values})."""
-    from ..errors import check_nonnegative, check_positive
 
     for name, n in (("n_subjects", n_subjects), ("n_trials", n_trials)):
         if not (isinstance(n, int) and n >= 1):
             raise InputError(f"{name}={n!r} must be an integer >= 1")
     check_nonnegative("noise_sd", noise_sd)
     check_positive("frame_rate", frame_rate)
-    from ..formats.dataset import ResponseSet
-    from ..models.elbow.model import ELBOW
-    from ..models.elbow.protocol import Protocol
-    from ..synth.pid import _video
-    from ..structure import make_structure
 
     st = make_structure(ELBOW, structure)
     conds = list(st.conditions if conditions is None else conditions)

@@ -22,13 +22,14 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .. import precision
+from .._io import progress
 from ..errors import InputError
 from ..metrics import CoraRating, SoftCoraOptions
 from ..model import missing_members
 from ..reference import MODES, Reference, iso_score, score
 from ..structure import Structure
 from .transforms import to_bounded, to_unconstrained
-from .. import precision
 
 __all__ = ["FitResult", "fit", "score_exact"]
 
@@ -154,7 +155,7 @@ def fit(
                 raise InputError(f"the bounds of {name} [{lo!r}, {hi!r}] exclude its start value {v!r}")
         explicit.append(vals)
 
-    from scipy.stats import qmc
+    from scipy.stats import qmc  # deferred: SciPy submodule, slow to import
 
     n = len(free)
     # Latin hypercube in the transform's [0, 1] coordinate (kept off the walls)
@@ -279,6 +280,4 @@ def _inset(lo, hi, frac=1e-3):
 
 
 def _progress(total, enabled):
-    from .._io import progress  # a bar on a terminal, plain lines in a log
-
     return progress(total=total, desc="fit", unit="step", enabled=enabled, leave=False, mininterval=0.5)

@@ -28,12 +28,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import precision
 from .._io import progress as progress_bar
 from ..errors import InputError
 from .optimize import FitResult
 from .transforms import to_bounded
 from .uncertainty import Samples, Uncertainty, _inverse, _Problem, _unconstrained
-from .. import precision
 
 __all__ = ["nuts", "RHAT_MAX"]
 
@@ -48,8 +48,8 @@ def nuts(result: FitResult, samples: Samples, laplace_result: Uncertainty, *, su
     (smaller steps where it is higher); ``dense_mass``: adapt a dense mass matrix (False: a diagonal
     one). Returns intervals, medians, R-hat, ESS, divergences."""
     try:
-        import blackjax
-        from blackjax.diagnostics import ess_bulk, rhat as split_rhat
+        import blackjax  # deferred: blackjax, NUTS only
+        from blackjax.diagnostics import ess_bulk, rhat as split_rhat  # deferred: blackjax, NUTS only
     except ImportError:  # pragma: no cover - a dependency
         raise InputError("the posterior needs blackjax (pip install blackjax)") from None
     for name, v, lo in (("chains", chains, 2), ("warmup", warmup, 10), ("draws", draws, 10)):

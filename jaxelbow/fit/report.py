@@ -2,15 +2,26 @@
 
 from __future__ import annotations
 
+import datetime
+import hashlib
 import json
 import math
+import platform
+import shlex
+import sys
+from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from .._io import atomic_write
+from .. import __version__
+from .._io import atomic_write, finite_number, read_csv_table
 from ..errors import InputError
 from ..metrics import CoraRating
+from ..model import MODELS, get_model
+from ..models.elbow.model import FIT_PARAMS
+from ..synth.muscle import TRUTH_FILE as MUSCLE_FILE
+from ..synth.pid import TRUTH_FILE
 from .optimize import FitResult
 
 __all__ = ["result_to_dict", "write_json", "format_table", "at_bound", "fit_warnings", "BOUND_FRACTION",
@@ -71,14 +82,8 @@ def fit_warnings(result: FitResult) -> list[str]:
 
 def provenance(argv=None) -> dict:
     """Who made a result file and how: versions, the command line, the time (UTC)."""
-    import datetime
-    import platform
-    import shlex
-    import sys
 
-    import jax
-
-    from .. import __version__
+    import jax  # deferred: JAX on first use
 
     argv = sys.argv if argv is None else argv
     return {"jaxelbow_version": __version__, "python": platform.python_version(), "jax_version": jax.__version__,
@@ -89,8 +94,6 @@ def provenance(argv=None) -> dict:
 def file_sha256(path) -> str:
     """SHA-256 of a file; of a folder (ISO-MME tests), over every file's relative path and bytes in
     sorted order."""
-    import hashlib
-    from pathlib import Path
 
     h = hashlib.sha256()
     root = Path(path)
@@ -121,12 +124,7 @@ def read_truth(responses_path) -> dict | None:
     ``{"kind": "muscle", ...}`` with the muscle generator's neural control (:data:`MUSCLE_TRUTH`;
     there are no PID values to recover); medians over subjects and trials. None when there is no
     truth file."""
-    from pathlib import Path
 
-    from ..errors import InputError
-    from ..synth.pid import TRUTH_FILE
-    from ..synth.muscle import TRUTH_FILE as MUSCLE_FILE
-    from ..models.elbow.model import FIT_PARAMS
 
     folder = Path(responses_path).parent
     if (folder / TRUTH_FILE).is_file() and (folder / MUSCLE_FILE).is_file():
@@ -153,9 +151,6 @@ def read_truth(responses_path) -> dict | None:
 
 
 def _truth_rows(path):
-    from .._io import read_csv_table
-    from ..errors import InputError
-
     header, rows = read_csv_table(path, ["condition"], empty="the truth file is empty")
     if not rows:
         raise InputError(f"{path}: the truth file has a header but no data rows")
@@ -163,9 +158,6 @@ def _truth_rows(path):
 
 
 def _medians(path, header, rows, cols) -> dict:
-    from .._io import finite_number
-    from ..errors import InputError
-
     ci = header.index("condition")
     values: dict = {}
     for n, r in rows:
@@ -446,7 +438,6 @@ def read_fit_json(path, option: str = "--fit", *, model: str | None = "elbow") -
     """A fit.json of ``model`` (None: of any registered model) of schema :data:`MIN_REPLAY_SCHEMA` or
     later (it records the protocol and subject a replay needs; before schema 5 every fit.json was the
     elbow's), checked; every problem is one line naming ``option`` and the file."""
-    from pathlib import Path
 
     p = Path(path)
     try:
@@ -465,8 +456,6 @@ def read_fit_json(path, option: str = "--fit", *, model: str | None = "elbow") -
                          f"(needs >= {MIN_REPLAY_SCHEMA}); rerun `jaxelbow fit` with this version")
     have = fit.get("model", "elbow")
     if model is None:
-        from ..model import MODELS
-
         if have not in MODELS:
             raise InputError(f"{option} {path}: model {have!r} is not one of {', '.join(MODELS)}")
     elif have != model:
@@ -480,7 +469,6 @@ def read_fit_json(path, option: str = "--fit", *, model: str | None = "elbow") -
 def replay_setup(fit: dict, path, option: str = "--fit"):
     """(subject, protocol) a fit.json of :func:`read_fit_json` simulated, rebuilt by its model's
     ``fit_setup`` (one line naming ``option`` and the file where a block is bad)."""
-    from ..model import get_model
 
     try:
         return get_model(fit.get("model", "elbow")).fit_setup(fit)
@@ -491,7 +479,6 @@ def replay_setup(fit: dict, path, option: str = "--fit"):
 def replay_params(fit: dict, condition: str, path, option: str = "--fit"):
     """The fitted parameters (the model's ``Params``) of ``condition`` in a fit.json (one line if the
     condition is absent or its block malformed)."""
-    from ..model import get_model
 
     model = get_model(fit.get("model", "elbow"))
     if condition not in fit["parameters"]:

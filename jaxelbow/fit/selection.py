@@ -22,11 +22,13 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..errors import InputError
-from .optimize import fit
-from ..structure import make_structure
-from .uncertainty import AUTOCORRELATED, Samples, laplace, predictive_nll, samples_from_responses
 from .. import precision
+from ..errors import InputError
+from ..reference import iso_score, references_from_responses
+from ..structure import make_structure
+from .optimize import fit, score_exact
+from .report import _columns
+from .uncertainty import AUTOCORRELATED, Samples, laplace, predictive_nll, samples_from_responses
 
 __all__ = ["compare", "compare_references", "HeldOut", "CANDIDATES", "format_selection"]
 
@@ -42,8 +44,6 @@ def _trials(responses, trial: int):
 
 def _scores(result, references, subject, protocol):
     """Exact CORA and ISO/TS 18571 of ``result``'s fitted response against other ``references``."""
-    from ..reference import iso_score
-    from .optimize import score_exact
 
     model = result.structure.model
     conds = result.structure.conditions
@@ -74,7 +74,6 @@ def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, conditi
     """One row per candidate structure (module docstring) on test responses of several trials (the
     elbow's :class:`jaxelbow.formats.dataset.ResponseSet`): every trial for the fit, and trial 1 against
     trial 2 held out. :func:`compare_references` is the same for any references and samples."""
-    from ..reference import references_from_responses
 
     protocol = model.default_protocol if protocol is None else protocol
     for name in candidates:
@@ -160,7 +159,6 @@ def compare_references(refs: Mapping, samples: Samples, model, candidates: Seque
 def format_selection(rows: list[dict], *, synthetic: bool = False, no_heldout: str | None = None,
                      synthetic_label: str = "scored on SYNTHETIC virtual volunteers (jaxelbow synth), not measured data") -> str:
     """The selection table; ``no_heldout``: why there are no held-out scores (rows without them)."""
-    from .report import _columns
 
     def f3(v):
         return "-" if v is None else f"{v:.3f}"

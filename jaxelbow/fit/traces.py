@@ -10,6 +10,7 @@ from typing import Mapping, Sequence
 from ..errors import InputError
 from ..reference import Reference, references_from_traces as trace_references
 from ..structure import Structure, free_structure
+from .hierarchical import hierarchical_fit_samples
 from .optimize import FitResult, fit
 from .uncertainty import LEVEL, Samples, Uncertainty, laplace, samples_from_traces
 
@@ -63,7 +64,6 @@ def fit_population_traces(model, traces: Mapping, subjects: Mapping, *, conditio
     with ``trials``; ``subjects`` = {id: the model's Subject}, each simulated with its own): a pooled
     CORA fit of the ``free`` fields to the mean traces seeds it, then per-subject values drawn from
     population distributions are fitted jointly to every test."""
-    from .hierarchical import hierarchical_fit_samples
 
     refs = trace_references(traces, conditions=conditions, channels=channels, protocol=protocol, weights=weights,
                             source=source)

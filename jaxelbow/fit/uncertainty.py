@@ -47,10 +47,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import precision
 from ..errors import InputError
+from ..testdata import trace_sd, trace_trials
 from .optimize import FitResult, _inset
 from .transforms import to_bounded, to_unconstrained
-from .. import precision
 
 __all__ = ["Samples", "samples_from_responses", "samples_from_traces", "laplace", "predictive_nll", "Uncertainty", "LEVEL",
            "CORRELATED"]
@@ -127,7 +128,6 @@ def samples_from_traces(traces: Mapping, references: Mapping, *, source: str = "
     the likelihood is y_i ~ N(f(t_i), (σ·SD_i)²) with σ estimated per segment (σ near 1 where the
     model is as far from the mean as the SD says), SD_i floored at :data:`SD_FLOOR_SHARE` of the
     trace's largest SD."""
-    from ..testdata import trace_sd, trace_trials
 
     out, conds, scale = {}, {}, {}
     for c, ref in references.items():
@@ -397,7 +397,7 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
     model = result.structure.model
     subject = model.default_subject if subject is None else subject
     protocol = model.default_protocol if protocol is None else protocol
-    from scipy.stats import chi2 as _chi2, norm
+    from scipy.stats import chi2 as _chi2, norm  # deferred: SciPy submodule, slow to import
 
     z = float(norm.ppf((1 + level) / 2))
     chi2 = float(_chi2.ppf(level, 1))

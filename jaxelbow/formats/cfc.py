@@ -65,7 +65,7 @@ def check_sampling(cfc: float, dt: float, where: str = "channel") -> None:
 
 def _pass(x: np.ndarray, c) -> np.ndarray:
     """One pass of the recursion, started at rest on the first sample (its steady state)."""
-    from scipy.signal import lfilter, lfilter_zi
+    from scipy.signal import lfilter, lfilter_zi  # deferred: SciPy submodule, slow to import
 
     a0, a1, a2, b1, b2 = c
     b, a = (a0, a1, a2), (1.0, -b1, -b2)

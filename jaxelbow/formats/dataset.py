@@ -39,8 +39,18 @@ import numpy as np
 
 from .._io import atomic_write, check_trace as _check_trace, read_lines as _open
 from ..errors import InputError, check_positive
+from ..metrics import Corridor, corridors_from_tests
+from ..metrics.corridors import resample_trace
+from ..models.elbow.params import PARAM_UNITS
+from ..models.elbow.presets import (
+    CONDITIONS,
+    PAPER_CORA,
+    PAPER_INTRA_SUBJECT_CORA_MEAN,
+    PAPER_TABLE3_PRINTED,
+    PRESETS,
+    RELAXED_GAIN_FACTOR,
+)
 from .wpd import read_wpd_datasets
-from ..models.elbow.presets import CONDITIONS
 
 __all__ = [
     "RESPONSE_COLUMNS",
@@ -314,7 +324,6 @@ def _default_grid(traces, grid_dt: float, t_start: float | None, t_end: float | 
 
 def resample_trials(responses: ResponseSet, condition: str, grid: np.ndarray) -> dict[tuple[int, int], np.ndarray]:
     """{(subject, trial): hand_y [m] on ``grid``} by linear interpolation (refuses to extrapolate)."""
-    from ..metrics.corridors import resample_trace
 
     return {(s, tr): resample_trace(f"{responses.source}: trial {(s, c, tr)}", v, grid)
             for (s, c, tr), v in responses.items() if c == condition}
@@ -329,7 +338,6 @@ def condition_corridors(responses: ResponseSet, grid_dt: float = 0.001, *, t_sta
     the statistic runs over subjects (n_traces = number of subjects); ``False`` pools all trials.
     The grid and the statistic: module docstring. Needs at least 2 traces per condition.
     """
-    from ..metrics import corridors_from_tests
 
     grid_dt = check_positive("grid_dt", grid_dt)
     out = {}
@@ -353,7 +361,6 @@ def condition_corridors(responses: ResponseSet, grid_dt: float = 0.001, *, t_sta
 
 def _corridor_and_n(value):
     """Accept a Corridor or a (Corridor, n_traces) pair."""
-    from ..metrics import Corridor
 
     if isinstance(value, Corridor):
         return value, None
@@ -389,7 +396,6 @@ def write_corridors(path, corridors: Mapping) -> None:
 def read_corridors(path, *, with_counts: bool = False) -> dict:
     """Read the corridor CSV -> ``{condition: Corridor}`` (curves in metres); with ``with_counts``
     -> ``{condition: (Corridor, n_traces)}`` (n_traces None when the column is empty)."""
-    from ..metrics import Corridor
 
     path, lines = _open(path)
     rows, idx = _table(path, lines, CORRIDOR_COLUMNS)
@@ -461,7 +467,6 @@ _TABLE3_SYMBOLS = {"k": "k", "c_ext": "c_ext", "c_flex": "c_flex", "kp": "K_p", 
 
 def paper_table2_rows() -> list[list]:
     """Rows ``subject, condition, cora_printed`` (subjects 1-5, then ``mean`` and ``sd`` as printed)."""
-    from ..models.elbow.presets import PAPER_INTRA_SUBJECT_CORA_MEAN
 
     rows = [[s, c, v] for s, vals in PAPER_TABLE2_BY_SUBJECT.items() for c, v in zip(CONDITIONS, vals)]
     rows += [["mean", c, PAPER_INTRA_SUBJECT_CORA_MEAN[c]] for c in CONDITIONS]
@@ -473,8 +478,6 @@ def paper_table3_rows() -> list[list]:
     """Rows of Table 3: ``parameter, symbol, condition, printed_value, printed_factor, printed_unit,
     si_value, si_unit`` from :data:`jaxelbow.models.elbow.presets.PAPER_TABLE3_PRINTED` and ``PRESETS`` (the SI
     reading of ``docs/model.md`` §5), plus the paper's CORA of its simulation against the test."""
-    from ..models.elbow.params import PARAM_UNITS
-    from ..models.elbow.presets import PAPER_CORA, PAPER_TABLE3_PRINTED, PRESETS, RELAXED_GAIN_FACTOR
 
     rows = []
     for name, symbol in _TABLE3_SYMBOLS.items():

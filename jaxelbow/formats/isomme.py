@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterable, Mapping, Sequence
@@ -34,8 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import umask
+from .._io import read_csv_table, umask
 from ..errors import InputError
+from ..models.body.controller import BODY_CONDITIONS
+from ..testdata import TestTraces
+from .cfc import cfc_filter
+from .dataset import CONDITIONS, ResponseSet, trial_key
 
 __all__ = [
     "UNITS", "KEY_WIDTH", "WRITER_LAB", "Channel", "Test", "read_test", "find_tests", "is_isomme", "read_mapping", "check_replaceable",
@@ -226,7 +231,6 @@ def read_test(path) -> Test:
         raise InputError(f"{mme}: channel list {folder / (name + '.chn')} not found")
     chn_header, _ = _parse_header(chn, _read_lines(chn))
     n = _number(chn, chn_header, "Number of channels", int)
-    import re
 
     listed = [(m.group(1), v) for k, v in chn_header.items() if (m := re.fullmatch(r"Name of channel (\d+)", k))]
     if len(listed) != n:
@@ -263,8 +267,6 @@ def find_tests(folder, *, quiet: bool = False) -> list[Path]:
 def read_mapping(path, conditions=None) -> dict[str, tuple[int, str, int]]:
     """``{test name: (subject, condition, trial)}`` from a ``test,subject,condition,trial`` CSV (the
     conditions one of ``conditions``, default the elbow's)."""
-    from .._io import read_csv_table
-    from .dataset import CONDITIONS, trial_key
 
     conditions = CONDITIONS if conditions is None else tuple(conditions)
 
@@ -347,8 +349,6 @@ def responses_from_isomme(folder, *, mapping=None, channel: str | None = None, t
     ``cfc``: a CFC class to filter with first (:mod:`jaxelbow.formats.cfc`); ``scale``: a factor on the
     displacement (``--point wrist`` passes grip radius / forearm length).
     """
-    from .cfc import cfc_filter
-    from .dataset import ResponseSet
 
     traces = {}
     for test, key in _mapped_tests(Path(folder), mapping, t0):
@@ -411,15 +411,12 @@ def traces_from_isomme(folder, channels: Sequence[str], *, mapping=None, codes: 
     several, the mean ± SD corridor over them (each subject's trials averaged first, then the mean
     and the SD over subjects; over the trials where there is one subject), on the first test's
     samples inside the time range every test covers."""
-    from .cfc import cfc_filter
-    from ..testdata import TestTraces
 
     folder = Path(folder)
     codes = {k: v.strip().upper() for k, v in (codes or {}).items()}
     for name in list(codes) + list(channels):
         if name not in BODY_ISO_CHANNELS:
             raise InputError(f"--channel {name}: not a whole-body channel; valid: {', '.join(BODY_ISO_CHANNELS)}")
-    from ..models.body.controller import BODY_CONDITIONS
 
     by_cond: dict = {}
     for test, (subject, cond, trial) in _mapped_tests(folder, mapping, t0, BODY_CONDITIONS):

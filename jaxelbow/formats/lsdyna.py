@@ -13,6 +13,7 @@ Units: the kN–mm–ms system of the paper's LS-DYNA model, with :data:`CONVERS
 from __future__ import annotations
 
 import math
+import textwrap
 
 from ..errors import InputError
 
@@ -145,7 +146,7 @@ _RATES = (-0.1, -0.001, 0.0, 0.001, 0.1)
 def damping_curve(lcid: int, c_ext: float, c_flex: float, title: str) -> list[str]:
     """``*DEFINE_CURVE_TITLE`` of a direction-dependent damping moment [kN*mm] against rotation rate
     [rad/ms]: ``c_ext`` below 0, ``c_flex`` above, both given in SI (N*m*s/rad)."""
-    import numpy as np
+    import numpy as np  # deferred: NumPy on first use
 
     rate = np.asarray(_RATES)
     c = np.where(rate < 0, c_ext, c_flex) * CONVERSIONS["N*m*s/rad"][1]
@@ -154,7 +155,6 @@ def damping_curve(lcid: int, c_ext: float, c_flex: float, title: str) -> list[st
 
 def wrap_comments(lines) -> list[str]:
     """Comment lines (``$ ...``) wrapped to 80 columns; cards are fixed format already."""
-    import textwrap
 
     out = []
     for line in lines:

@@ -12,8 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import dataset, isomme
 from ..errors import InputError
+from ..models.body.data import read_body_traces, read_body_webplotdigitizer
+from ..models.elbow.anthropometry import AVERAGE_SUBJECT, arm_segments
+from ..reference import references_from_responses, references_from_traces
+from . import dataset, isomme
 
 __all__ = ["ISOMME_OPTIONS", "load_responses", "refuse_isomme_options", "fit_references", "FitData", "load_traces"]
 
@@ -41,7 +44,6 @@ def load_responses(path, what: str = "--data", *, mapping=None, channel=None, cf
     if p.is_dir() and isomme.is_isomme(p):
         if point not in ("grip", "wrist"):
             raise InputError(f"--point {point!r}; valid: grip, wrist")
-        from ..models.elbow.anthropometry import AVERAGE_SUBJECT, arm_segments
 
         seg = arm_segments(AVERAGE_SUBJECT)  # r_h / L_f is the same for every stature (de Leva ratios)
         scale = float(seg.grip / seg.forearm_length) if point == "wrist" else 1.0
@@ -60,7 +62,6 @@ def load_traces(path, channels, what: str = "--data", *, wpd_mapping=None, mappi
     ``mapping``, ``codes`` ({channel: code}), ``t0`` and ``cfc`` apply; several tests of a condition
     give its mean ± SD corridor), and ``reader``: how they were read (fit.json's ``data.reader``, so a
     replay reads them the same way). ISO-MME options for other data: one line naming ``what``."""
-    from ..models.body.data import read_body_traces, read_body_webplotdigitizer
 
     p = Path(path)
     if p.is_file() and p.suffix.lower() == ".mme":
@@ -100,7 +101,6 @@ def fit_references(fit: dict, fit_path, protocol, *, data=None) -> FitData:
     references with the fit's objective) or test traces of named channels (the tidy traces CSV or a
     WebPlotDigitizer export, references with the fit's channel weights). One line where they cannot
     be read or lack a condition or channel the fit used."""
-    from ..reference import references_from_responses, references_from_traces
 
     d = fit["data"]
     reader = d.get("reader") or {"format": "csv"}

@@ -14,7 +14,7 @@ __all__ = ["as_signal", "as_signals", "common_grid", "is_traced"]
 def is_traced(x: Any) -> bool:
     """True for a JAX tracer (inside jit/vmap/grad): such values cannot be checked here."""
     try:
-        import jax
+        import jax  # deferred: JAX on first use
 
         return isinstance(x, jax.core.Tracer)
     except Exception:  # pragma: no cover - jax always present in this project

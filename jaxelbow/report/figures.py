@@ -16,6 +16,7 @@ import numpy as np
 
 from .._io import atomic_path
 from ..errors import InputError
+from ..metrics import Corridor
 from ..models.elbow.presets import CONDITION_LABELS, CONDITIONS
 
 __all__ = ["plot_trials", "plot_corridors", "plot_simulation_vs_test"]
@@ -25,10 +26,10 @@ _Y_LABEL = "hand vertical displacement [mm]"
 
 
 def _figure(title: str):
-    import matplotlib
+    import matplotlib  # deferred: matplotlib, figures only
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 8), sharex=True, constrained_layout=True)
     fig.suptitle(title)
@@ -36,7 +37,7 @@ def _figure(title: str):
 
 
 def _finish(fig, axes, path) -> None:
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
 
     for i, ax in enumerate(axes):
         ax.axhline(0, color="0.75", lw=0.8, zorder=0)
@@ -58,8 +59,6 @@ def _title(base: str, label: str | None) -> str:
 
 
 def _corridor(value):
-    from ..metrics import Corridor
-
     return value if isinstance(value, Corridor) else value[0]
 
 

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fit.optimize import FitResult
 from .. import precision
+from ..fit.optimize import FitResult
+from .figures import plot_simulation_vs_test
 
 __all__ = ["plot_fit"]
 
@@ -14,7 +15,6 @@ def plot_fit(path, result: FitResult, references, *, subject=None, protocol=None
              paper_cora=None) -> None:
     """The fitted simulation of each condition (the references' first channel) over the test
     corridors; ``paper_cora`` ({condition: CORA}) adds the published scores as context."""
-    from .figures import plot_simulation_vs_test
 
     model = result.structure.model
     subject = model.default_subject if subject is None else subject

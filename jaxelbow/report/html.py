@@ -22,9 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..model import display_unit
 from .. import precision
+from .._io import atomic_write
+from ..errors import InputError
+from ..fit.report import file_sha256, read_fit_json, replay_params, replay_setup
+from ..formats.readers import fit_references
+from ..model import display_unit, get_model
+from ..reference import iso_score, score
 
 __all__ = ["build_report", "write_report"]
 
@@ -56,7 +60,7 @@ def _num(v, digits: int = 3) -> str:
 
 
 def _png(fig) -> str:
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
@@ -72,10 +76,10 @@ def _table(header, rows, left: int = 1) -> str:
 
 
 def _condition_figure(cond, ref, t, y, traces, label, model):
-    import matplotlib
+    import matplotlib  # deferred: matplotlib, figures only
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
 
     n = len(ref.channels)
     fig, axes = plt.subplots(1, n, figsize=(7.5 if n == 1 else 4.6 * n, 3.8), constrained_layout=True, squeeze=False)
@@ -110,10 +114,6 @@ def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
     """(HTML text, the recomputed scores ``{condition: {"cora": {...}, "iso18571": {...}}}``) of a
     fit.json of any registered model (its ``fit_setup`` rebuilds what was simulated)."""
 
-    from ..fit.report import file_sha256, read_fit_json, replay_params, replay_setup
-    from ..model import get_model
-    from ..formats.readers import fit_references
-    from ..reference import iso_score, score
 
     fit_path = Path(fit_path)
     fit = read_fit_json(fit_path, model=None)
@@ -244,7 +244,7 @@ def _provenance_section(fit, fit_path) -> str:
 
 
 def _sweep_section(path) -> str:
-    import pandas as pd
+    import pandas as pd  # deferred: pandas, slow to import
 
     p = Path(path)
     if not p.is_file():
@@ -259,10 +259,10 @@ def _sweep_section(path) -> str:
     parts = [f"<h2>Sweep <code>{_e(p.name)}</code></h2><p>{len(df)} parameter sets, {len(ok)} finite"
              + (f", conditions {_e(', '.join(sorted(map(str, df['condition'].unique()))))}" if "condition" in df else "")
              + ".</p>"]
-    import matplotlib
+    import matplotlib  # deferred: matplotlib, figures only
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
 
     cols = [c for c in ("peak_mm", "peak_time_ms", "final_mm", "cora_total") if c in ok]
     if cols:
@@ -283,7 +283,6 @@ def _sweep_section(path) -> str:
 
 def write_report(out, fit_path, *, data=None, sweep=None) -> dict:
     """Build the report and write it atomically to ``out``; returns the recomputed scores."""
-    from .._io import atomic_write
 
     doc, scores = build_report(fit_path, data=data, sweep=sweep)
     with atomic_write(out, encoding="utf-8") as fh:

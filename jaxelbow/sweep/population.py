@@ -21,12 +21,18 @@ Predicted corridors: mean ± 1 and ± 2 SD over the f(A) population, per time sa
 
 from __future__ import annotations
 
+import csv
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
 from .. import precision
+from .._io import atomic_path, atomic_write, progress as _progress
+from ..errors import InputError
+from ..metrics import Corridor
+from ..model import get_model
+from ..models.elbow.presets import CONDITION_LABELS
+from ..reference import score
 
 __all__ = ["PopulationOptions", "first_order_shares", "run_population", "plot_population", "plot_body_population",
            "write_body_corridors"]
@@ -90,10 +96,7 @@ def run_population(conditions, opts: PopulationOptions = PopulationOptions(), re
     condition the predicted corridors ({channel: Corridor}, SI; the design's first corridor channel
     also as ``predicted``), the scalar outputs of population A and their variance shares; scores the
     predicted mean against the test ``references`` ({condition: Reference}) with exact CORA when given."""
-    import jax
-
-    from ..metrics import Corridor
-    from ..model import get_model
+    import jax  # deferred: JAX on first use
 
     m = get_model(model) if isinstance(model, str) else model
     design = m.population
@@ -111,7 +114,6 @@ def run_population(conditions, opts: PopulationOptions = PopulationOptions(), re
     results = {"distribution": {**dist, "cv": opts.cv, "latency_sd_s": opts.latency_sd, "n_subjects": n,
                                 "seed": opts.seed},
                "conditions": {}}
-    from .._io import progress as _progress
 
     bar = _progress(total=len(conditions) * 3 * n, unit="run", desc=f"{m.name} population", enabled=progress)
     try:
@@ -172,7 +174,6 @@ def _score(reference, predicted) -> float:
     corridor bands where every channel has them (the elbow's test corridors), else its mean traces
     (the body's digitised test traces), channels combined with the reference's weights."""
 
-    from ..reference import score
 
     mode = "corridors" if all(ch.corridor is not None for ch in reference.channels) else "mean"
     response = {ch.name: np.asarray(predicted[ch.name].mean, np.float64)[None] for ch in reference.channels}
@@ -183,13 +184,10 @@ def _score(reference, predicted) -> float:
 def plot_population(path, results: dict, corridors: dict | None, *, reference_label: str | None = None) -> None:
     """Fig. 3 style: one panel per condition, test corridor (grey bands) and the predicted
     population mean ± 1/± 2 SD (coloured), hand displacement [mm] against time [ms]."""
-    import matplotlib
+    import matplotlib  # deferred: matplotlib, figures only
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .._io import atomic_path
-    from ..models.elbow.presets import CONDITION_LABELS
+    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
 
     conds = list(results["conditions"])
     ncol = 2 if len(conds) > 1 else 1
@@ -244,14 +242,12 @@ BODY_CHANNEL_DISPLAY = {"head_x": ("head CoG forward", 1e3, "mm"), "t1_x": ("T1 
 def plot_body_population(path, results: dict, *, scenario: str = "", references: dict | None = None) -> None:
     """One row per condition, one column per channel: the predicted population mean ± 1 and ± 2 SD,
     with the test trace of each channel the ``references`` hold (and the CORA against them)."""
-    import matplotlib
+    import matplotlib  # deferred: matplotlib, figures only
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
 
-    from .._io import atomic_path
 
-    from ..model import get_model
 
     outputs = get_model("body").population.outputs  # the scalar output whose variance each panel states
     conds = list(results["conditions"])
@@ -295,9 +291,7 @@ def write_body_corridors(path, results: dict) -> None:
     """The body population's predicted corridors as a tidy CSV (docs/formats.md), atomically:
     ``condition, channel, unit, time_s, mean, sd, inner_lower, inner_upper, outer_lower, outer_upper,
     n_traces``, values in the channel's unit (mm, deg)."""
-    import csv
 
-    from .._io import atomic_write
 
     n = results["distribution"]["n_subjects"]
     with atomic_write(path, newline="") as fh:

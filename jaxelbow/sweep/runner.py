@@ -31,8 +31,8 @@ removed. Trajectories (``keep_trajectories = "npz"``) go to ``OUT.trajectories/c
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-
 import json
 import os
 import shutil
@@ -43,13 +43,15 @@ from typing import Callable
 
 import numpy as np
 
-from ..metrics import CoraRating, IsoRating
-
-from .._io import atomic_path, atomic_write
-from ..errors import InputError
-from ..model import column_name
-from .spec import SweepSpec, condition_params, design_points
 from .. import precision
+from .._io import atomic_path, atomic_write, progress as _progress
+from ..errors import InputError
+from ..execution import Execution, device_mesh, shard
+from ..metrics import CoraOptions, CoraRating, IsoRating, cora_kernel
+from ..model import column_name, get_model, summary_columns, summary_names
+from ..models.body.data import read_body_traces
+from ..reference import iso_score, load_references, reference_from_traces, score
+from .spec import SweepSpec, condition_params, design_points
 
 __all__ = ["run_sweep", "SweepResult", "param_columns", "CORA_COLUMNS", "ISO_COLUMNS", "compute_chunk",
            "KernelConfig", "connect_scheduler", "local_cluster", "worker_compiles"]
@@ -91,17 +93,13 @@ def worker_compiles() -> tuple[int, int]:
 @functools.cache
 def _kernels(cfg: KernelConfig, mesh=None):
     """(simulate stage, score stage) of ``cfg``, built once per configuration and device mesh."""
-    import jax
-    import jax.numpy as jnp
-
-    from ..execution import Execution
-    from ..model import get_model
+    import jax  # deferred: JAX on first use
+    import jax.numpy as jnp  # deferred: JAX on first use
 
     model = get_model(cfg.model)
 
     protocol = cfg.protocol
 
-    from ..model import summary_columns
 
     def sim_stage(params, subject):
         g, c = params[0].shape
@@ -112,8 +110,6 @@ def _kernels(cfg: KernelConfig, mesh=None):
         return chans[model.channels[0]], finite, values, index, {k: chans[k] for k in cfg.score_channels}
 
     def score_stage(y, finite, x, bands):
-        from ..metrics import cora_kernel
-
         i0, i1 = cfg.interval
         # CORA is scale-free; both sides go in as millimetres (x and bands come so from ref_arrays)
         # because float32 near-ties in the lag search then fall as they did when the tables were first
@@ -126,9 +122,7 @@ def _kernels(cfg: KernelConfig, mesh=None):
         return jax.vmap(one_group, in_axes=(0, 1, 0))(x, bands, ys)
 
     if mesh is not None:  # each device runs the per-chunk program on its own (1, rows) slice
-        from jax.sharding import PartitionSpec as P
-
-        from ..execution import shard
+        from jax.sharding import PartitionSpec as P  # deferred: JAX on first use
 
         n, g, b = mesh.devices.size, P("sets"), P(None, "sets")
         sim_stage = shard(sim_stage, n, in_specs=(g, g), out_specs=g)
@@ -150,7 +144,7 @@ def compute_chunk(cfg: KernelConfig, params, subject, x=None, bands=None, shardi
 
 
 def _compute_chunk(cfg, params, subject, x, bands, sharding):
-    import jax
+    import jax  # deferred: JAX on first use
 
     sim_fn, score_fn = _kernels(cfg, None if sharding is None else sharding[0].mesh)
     if sharding is not None:
@@ -178,7 +172,6 @@ def _score_host(res: dict, conds, ref) -> None:
     """Exact CORA (float64, on the host) of each group's rows against its condition's multi-channel
     reference (body test traces), into ``res["cora"]`` as the fused scorer would leave it: (G, rows)."""
 
-    from ..reference import score
 
     per = []
     with precision.analysis():
@@ -193,7 +186,6 @@ def _score_host(res: dict, conds, ref) -> None:
 def _iso_columns(y, finite: np.ndarray, ref, rows: int) -> dict:
     """ISO/TS 18571 of each finite row of ``y`` ([m], full record; or ``{channel: rows}`` for a
     multi-channel reference) against the Reference ``ref``."""
-    from ..reference import iso_score
 
     multi = isinstance(y, dict)
     y = {k: v[:rows] for k, v in y.items()} if multi else y[:rows]
@@ -225,7 +217,7 @@ def _dask_task(cfg, params, subject, x, bands, iso_ref, keep, n_rows):
 def connect_scheduler(address: str, timeout: float = 10.0):
     """A Dask ``Client`` for ``address``, or InputError if the scheduler cannot be reached in ``timeout`` s."""
     try:
-        from distributed import Client
+        from distributed import Client  # deferred: the optional dask extra
     except ImportError:  # pragma: no cover
         raise InputError("--scheduler needs dask[distributed] installed") from None
     try:
@@ -246,8 +238,8 @@ def worker_env(threads: int = 1) -> dict:
 
 def local_cluster(n_workers: int = 2, threads_per_worker: int = 1, **kwargs):
     """A ``LocalCluster`` of spawned worker processes with capped threads (workers x threads <= cores)."""
-    import dask
-    from distributed import LocalCluster
+    import dask  # deferred: the optional dask extra
+    from distributed import LocalCluster  # deferred: the optional dask extra
 
     with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
         return LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker, processes=True,
@@ -291,8 +283,6 @@ class _Inputs:
     """Builds the padded float32 inputs and the metadata of a chunk from the design."""
 
     def __init__(self, spec: SweepSpec, design: dict, n_design: int):
-        from ..model import get_model
-
         self.spec, self.design, self.n_design = spec, design, n_design
         self.model = get_model(spec.model)
         #: Subject field -> (n_subjects,) values; the table's columns carry the same names (SI, unit in the name)
@@ -323,9 +313,7 @@ class _Inputs:
 
 
 def _frame(meta: dict, out: dict, g: int, protocol, scoring: bool, iso: dict | None, summaries):
-    import pandas as pd
-
-    from ..model import summary_names
+    import pandas as pd  # deferred: pandas, slow to import
 
     n = meta["set_id"].size
     finite = out["finite"][g, :n]
@@ -356,10 +344,7 @@ def _reference(spec: SweepSpec):
     [T_MIN, T_MAX] where cora_options set them (one interval, so one compiled scorer serves all)."""
     if spec.reference is None or not spec.outputs.metrics:
         return None, None
-    import dataclasses
 
-    from ..metrics import CoraOptions
-    from ..reference import load_references
 
     opts = CoraOptions(**dict(spec.outputs.cora_options))
     lo = -np.inf if opts.T_MIN is None else opts.T_MIN
@@ -375,9 +360,6 @@ def _reference(spec: SweepSpec):
 def _trace_references(spec: SweepSpec, opts, interval) -> dict:
     """``{condition: Reference}`` of body test traces (``[reference] traces``), each condition's
     channels (the file's, or ``channels``) on its own interval: they are scored on the host."""
-    from ..models.body.data import read_body_traces
-    from ..model import get_model
-    from ..reference import reference_from_traces
 
     model = get_model(spec.model)
     path = spec.reference.path
@@ -454,7 +436,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
 
     dev_list = None
     if devices is not None and devices > 1:
-        import jax
+        import jax  # deferred: JAX on first use
 
         avail = jax.devices()
         if len(avail) < devices:
@@ -469,7 +451,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
             raise InputError(f"{parts} holds an unfinished sweep; pass --resume to continue it, or delete the folder")
         _check_manifest(parts, spec, n_design, len(chunks))
     elif resume and out.exists():
-        import pyarrow.parquet as pq
+        import pyarrow.parquet as pq  # deferred: pyarrow, Parquet only
 
         pf = pq.ParquetFile(out)
         meta = (pf.schema_arrow.metadata or {}).get(b"jaxelbow_sweep")
@@ -495,7 +477,6 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
     timings = {"simulate": 0.0, "score": 0.0, "iso": 0.0, "write": 0.0}
     workers: dict = {}
 
-    from .._io import progress as _progress  # a bar on a terminal, plain lines in a log
 
     bar = _progress(total=n_sets, initial=sum(c.stop - c.start for c in chunks if c.index in done), unit="set",
                     enabled=progress, desc=spec.name, unit_scale=True, smoothing=0.05, dynamic_ncols=True)
@@ -530,9 +511,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
             group = 1 if dev_list is None else len(dev_list)
             sharding = None
             if dev_list is not None:
-                from jax.sharding import NamedSharding, PartitionSpec as P
-
-                from ..execution import device_mesh
+                from jax.sharding import NamedSharding, PartitionSpec as P  # deferred: JAX on first use
 
                 mesh = device_mesh(len(dev_list))
                 sharding = (NamedSharding(mesh, P("sets")), NamedSharding(mesh, P(None, "sets")))
@@ -541,7 +520,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
                 built = [inputs(ch) for ch in batch]
                 while len(built) < group:  # pad the last group with a copy (results dropped)
                     built.append(built[-1])
-                import jax
+                import jax  # deferred: JAX on first use
 
                 p = jax.tree.map(lambda *a: np.concatenate(a), *[b[0] for b in built])
                 s = jax.tree.map(lambda *a: np.concatenate(a), *[b[1] for b in built])
@@ -568,7 +547,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
     t0 = time.perf_counter()
     _assemble(parts, out, len(chunks))
     timings["assemble"] = time.perf_counter() - t0
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # deferred: pyarrow, Parquet only
 
     counts = pq.read_table(out, columns=["status"]).column("status").value_counts().to_pylist()
     status = {s: 0 for s in STATUSES} | {d["values"]: int(d["counts"]) for d in counts}
@@ -577,7 +556,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False, devices
 
 def _run_dask(client, todo, inputs, cfg, ref, ref_arrays, keep, iso, write, timings, workers, max_in_flight,
               traces=False):
-    from distributed import as_completed
+    from distributed import as_completed  # deferred: the optional dask extra
 
     n_workers = max(1, len(client.scheduler_info().get("workers", {})))
     window = max_in_flight or 2 * n_workers
@@ -617,7 +596,7 @@ def _run_dask(client, todo, inputs, cfg, ref, ref_arrays, keep, iso, write, timi
 
 def _assemble(parts: Path, out: Path, n_chunks: int) -> None:
     """Stream the chunk files, in order, into ``out`` (atomic), then remove the parts folder."""
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # deferred: pyarrow, Parquet only
 
     missing = [i for i in range(n_chunks) if not _chunk_path(parts, i).exists()]
     if missing:

@@ -45,6 +45,7 @@ import numpy as np
 
 from .._io import number_value as _number
 from ..errors import InputError
+from ..metrics import CoraOptions
 from ..model import get_model, missing_members
 from ..models.elbow.protocol import Protocol
 
@@ -386,7 +387,6 @@ def _parse_outputs(src: str, t, has_reference: bool) -> OutputSpec:
     cora_opts = t.get("cora_options", {})
     if not isinstance(cora_opts, dict):
         raise InputError(f"{where}: cora_options must be a table of CoraOptions fields")
-    from ..metrics import CoraOptions
 
     _unknown(f"{where} cora_options", cora_opts, CoraOptions.__dataclass_fields__)
     CoraOptions(**cora_opts)  # validates the values
@@ -506,7 +506,7 @@ def _check_values(spec: SweepSpec) -> None:
 
 def _unit_samples(spec: SweepSpec, d: int) -> np.ndarray:
     """(n, d) points in [0, 1)^d from the sampler, seeded (identical on every machine)."""
-    from scipy.stats import qmc
+    from scipy.stats import qmc  # deferred: SciPy submodule, slow to import
 
     if spec.sampler == "sobol":
         with warnings.catch_warnings():  # n need not be a power of 2 for a sweep

@@ -38,9 +38,14 @@ from typing import Mapping
 
 import numpy as np
 
-from ..models.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN
-from ..errors import InputError, check_nonnegative, check_positive
 from .. import precision
+from ..errors import InputError, check_nonnegative, check_positive
+from ..formats.dataset import PAPER_TABLE2_SD, ResponseSet
+from ..models.elbow.anthropometry import AVERAGE_SUBJECT, load_subjects
+from ..models.elbow.muscle import build_arms, simulate_arms
+from ..models.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN
+from ..models.elbow.rollout import simulate
+from .pid import VirtualVolunteers, _video, bisect_trial_scale, check_shared_settings, intra_subject_cora
 
 __all__ = ["MuscleSettings", "generate", "calibrate", "calibrate_response", "calibration_report",
            "reference_peaks", "GENERATOR", "TRUTH_FILE", "RESPONSE_KNOBS"]
@@ -114,8 +119,6 @@ class MuscleSettings:
     sim_dt: float = 0.0005
 
     def __post_init__(self):
-        from .pid import check_shared_settings
-
         check_shared_settings(self)
         for f in dataclasses.fields(self):
             if f.name in ("seed", "n_trials", "trial_scale"):
@@ -243,15 +246,11 @@ class _Batch:
     change only the controls and the strength (calibration)."""
 
     def __init__(self, heights, masses, dt):
-        from ..models.elbow.muscle import build_arms
-
         self.arms = build_arms(heights, masses, dt=dt)
         m = self.arms.model
         self.f0 = m.actuator_gainprm[self.arms.act_ids, 2].copy()
 
     def run(self, rows, t_end, progress=None):
-        from ..models.elbow.muscle import simulate_arms
-
         m = self.arms.model
         ids = self.arms.act_ids
         f = self.f0 * np.array([r["strength"] for r in rows])[:, None]
@@ -286,9 +285,6 @@ def _layout(settings: MuscleSettings, subjects: Mapping, n_seeds: int = 1):
 
 
 def _responses(settings, ids, draws, rows, result, offset):
-    from ..formats.dataset import ResponseSet
-    from .pid import _video
-
     traces = {}
     t = result["time"]
     y = result["hand_y"]
@@ -300,8 +296,6 @@ def _responses(settings, ids, draws, rows, result, offset):
 
 
 def _subjects(subjects):
-    from ..models.elbow.anthropometry import load_subjects
-
     return dict(load_subjects() if subjects is None else subjects)
 
 
@@ -309,7 +303,6 @@ def generate_many(settings: MuscleSettings, subjects: Mapping | None = None, *, 
                   progress=None) -> list:
     """Datasets for seeds ``settings.seed`` .. ``settings.seed + n_seeds - 1`` in one batched run.
     Returns a list of :class:`jaxelbow.synth.pid.VirtualVolunteers`."""
-    from .pid import VirtualVolunteers
 
     subjects = _subjects(subjects)
     ids, per_seed, heights, masses = _layout(settings, subjects, n_seeds)
@@ -345,7 +338,6 @@ def reference_peaks() -> dict[str, tuple[float, float]]:
     """{condition: (peak hand drop [m], time of the peak [s])} of the paper's model: its Table 3
     parameters on the average subject, simulated by jaxelbow (docs/model.md §6)."""
 
-    from ..models.elbow.rollout import simulate
 
     out = {}
     with precision.analysis():
@@ -376,8 +368,6 @@ def calibration_report(datasets: list, reference: Mapping | None = None) -> dict
     ``cora``: {condition: {mean, sd, paper_mean, paper_sd, ok}} (|mean − paper| ≤ 0.03, |sd − paper| ≤ 0.05);
     ``peaks``: {condition: {peak_m, time_s, ref_peak_m, ref_time_s, ok}}: peak drop and time of the
     condition's mean trace, averaged over the seeds (both within 20 %)."""
-    from ..formats.dataset import PAPER_TABLE2_SD
-    from .pid import intra_subject_cora
 
     reference = reference_peaks() if reference is None else reference
     means = {c: [] for c in CONDITIONS}
@@ -416,9 +406,7 @@ def calibrate_response(settings: MuscleSettings = MuscleSettings(), *, reference
     the lowest cost wins. The shipped defaults are ``calibrate_response(starts=8)`` from the previous
     defaults (``jaxelbow synth --calibrate-response 8``). :func:`calibration_report` then checks the
     expected values with the variation."""
-    from scipy.optimize import least_squares
-
-    from ..models.elbow.anthropometry import AVERAGE_SUBJECT
+    from scipy.optimize import least_squares  # deferred: SciPy submodule, slow to import
 
     reference = reference_peaks() if reference is None else reference
     y1 = _reference_y1()
@@ -460,7 +448,6 @@ def calibrate_response(settings: MuscleSettings = MuscleSettings(), *, reference
 
 def _reference_y1() -> dict[str, float]:
 
-    from ..models.elbow.rollout import simulate
 
     with precision.analysis():
         return {c: float(np.asarray(simulate(c, save="hand"))[1000]) for c in CONDITIONS}
@@ -473,7 +460,6 @@ def calibrate(settings: MuscleSettings = MuscleSettings(), subjects: Mapping | N
     """Stage 2: each condition's ``trial_scale`` so that the mean intra-subject CORA, averaged over
     ``n_seeds`` seeds, is ``targets`` within ``tolerance`` (bisection, all conditions at once; the
     arms are built once). Raises InputError if a target is out of reach inside ``scale_range``."""
-    from .pid import bisect_trial_scale, intra_subject_cora
 
     check_positive("n_seeds", n_seeds)
     subjects = _subjects(subjects)

@@ -38,9 +38,19 @@ from typing import Mapping
 
 import numpy as np
 
-from ..errors import InputError, check_nonnegative, check_positive
-from ..models.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN, PRESETS
 from .. import precision
+from .._io import progress as progress_bar
+from ..errors import InputError, check_nonnegative, check_positive
+from ..formats.dataset import ResponseSet
+from ..metrics import CoraOptions, intra_subject_table
+from ..metrics.corridors import resample_trace
+from ..models.elbow.anthropometry import Subject, load_subjects
+from ..models.elbow.model import ELBOW
+from ..models.elbow.params import ElbowParams
+from ..models.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN, PRESETS
+from ..models.elbow.protocol import Protocol
+from ..models.elbow.rollout import simulate
+from ..structure import make_structure
 
 __all__ = [
     "structured_volunteers",
@@ -228,13 +238,7 @@ def generate(settings: SynthSettings = SynthSettings(), subjects: Mapping | None
 
     ``subjects``: ``{id: Subject}`` (default: Table 1 via :func:`jaxelbow.load_subjects`).
     """
-    import jax.numpy as jnp
-
-    from ..models.elbow.anthropometry import Subject, load_subjects
-    from ..formats.dataset import ResponseSet
-    from ..models.elbow.params import ElbowParams
-    from ..models.elbow.protocol import Protocol
-    from ..models.elbow.rollout import simulate
+    import jax.numpy as jnp  # deferred: JAX on first use
 
     subjects = dict(load_subjects() if subjects is None else subjects)
     ids = sorted(subjects)
@@ -281,10 +285,6 @@ def structured_volunteers(values: Mapping[str, float], *, structure: str = "pape
     random frame phase per trace and Gaussian digitisation noise ``noise_sd`` [m]. The recovery case:
     a fit of that structure has a true answer, ``values``. Returns a ResponseSet."""
 
-    from ..formats.dataset import ResponseSet
-    from ..models.elbow.model import ELBOW
-    from ..models.elbow.protocol import Protocol
-    from ..structure import make_structure
 
     check_positive("frame_rate", frame_rate)
     check_nonnegative("noise_sd", noise_sd)
@@ -323,8 +323,6 @@ def intra_subject_cora(responses, *, first: int = 1, second: int = 2) -> dict:
     with the whole record as the CORA interval. Returns that function's dict.
     """
 
-    from ..metrics import CoraOptions, intra_subject_table
-    from ..metrics.corridors import resample_trace
 
     grid = np.round(np.arange(int(round(INTRA_T_END / INTRA_GRID_DT)) + 1) * INTRA_GRID_DT, 12)
     pairs = {}
@@ -371,7 +369,6 @@ def bisect_trial_scale(achieved, *, targets: Mapping[str, float], tolerance: flo
     target is out of reach inside ``scale_range`` or after ``max_iter`` steps. ``progress``: a bar
     (plain lines off a terminal) of the evaluations of ``achieved``, the bisection's cost (at most
     2 + ``max_iter``; it usually stops well before)."""
-    from .._io import progress as progress_bar
 
     bar = progress_bar(total=2 + max_iter, desc="calibration", unit="evaluation", enabled=progress, leave=False)
     inner = achieved

@@ -136,7 +136,8 @@ def run_select(args) -> int:
     for name in candidates:  # an unknown name: one line listing the valid ones, before any work
         make_structure(BODY, name)
     subject, protocol, traces, truth, source, reader = _body_traces(args, conditions, channels, sc)
-    from ...models.body.data import SYNTHETIC_TRUTH, write_body_traces
+    from ...models.body.data import write_body_traces
+    from ...synth.body import SYNTHETIC_TRUTH
     from ...fit.report import file_sha256, provenance, write_json
     from ...fit.selection import compare_references, format_selection
     from ...reference import references_from_traces as trace_references
@@ -295,7 +296,7 @@ def _body_traces(args, conditions, channels, sc) -> tuple:
     subject = body_subject_from_args(args)
     import numpy as np
 
-    from ...models.body.data import SYNTHETIC_TRUTH, synthetic_body_traces
+    from ...synth.body import SYNTHETIC_TRUTH, synthetic_body_traces
     from ...models.body.model import BODY
     from ...models.body.rollout import BodyProtocol
 
@@ -305,7 +306,7 @@ def _body_traces(args, conditions, channels, sc) -> tuple:
         truth = {c: BODY.preset(c)._replace(**SYNTHETIC_TRUTH) for c in conditions}
         n = args.subjects
         if n > 1:
-            from ...models.body.data import synthetic_body_tests
+            from ...synth.body import synthetic_body_tests
 
             traces, per_subject = synthetic_body_tests(truth, protocol, subject, n_subjects=n, channels=channels,
                                                        seed=args.seed)
@@ -363,7 +364,8 @@ def run_fit(args) -> int:
     if args.bootstrap and (len(subjects) < 2 or any(len(traces.subjects(c)) < 2 for c in conditions)):
         raise InputError(nothing if len(subjects) < 2 else f"--bootstrap {args.bootstrap}: a condition has the tests "
                          "of fewer than 2 subjects; a subject bootstrap needs at least 2 in each")
-    from ...models.body.data import SYNTHETIC_TRUTH, write_body_traces
+    from ...models.body.data import write_body_traces
+    from ...synth.body import SYNTHETIC_TRUTH
     from ...fit.traces import fit_traces
 
     if not args.json:

@@ -304,7 +304,7 @@ def _run_body_fit(args, out) -> int:
     truth_subjects = None
     if reference is None:
         from ...models.body.anthropometry import BodySubject
-        from ...models.body.data import SYNTHETIC_TRUTH, synthetic_body_tests
+        from ...synth.body import SYNTHETIC_TRUTH, synthetic_body_tests
         from ...sweep.population import PopulationOptions
 
         rng = np.random.default_rng(args.seed)
@@ -341,7 +341,7 @@ def _run_body_fit(args, out) -> int:
         print(f"warning: {w}", file=sys.stderr)
     truth = None
     if truth_subjects is not None:
-        from ...models.body.data import SYNTHETIC_SPREAD, SYNTHETIC_TRUTH
+        from ...synth.body import SYNTHETIC_SPREAD, SYNTHETIC_TRUTH
 
         truth = {"centre": {f"{k}[{c}]": v for c in conditions for k, v in SYNTHETIC_TRUTH.items()},
                  "subjects": {s: {f"{k}[{c}]": float(getattr(p[c], k)) for c in conditions for k in SYNTHETIC_TRUTH}

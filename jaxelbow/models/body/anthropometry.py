@@ -82,13 +82,9 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from ..elbow.anthropometry import (
-    DE_LEVA,
-    FOREARM_HAND_PER_BODY_MASS,
-    Subject,
-    arm_segments,
-)
 from ...errors import InputError
+from ...resources import data_dir
+from ..elbow.anthropometry import DE_LEVA, FOREARM_HAND_PER_BODY_MASS, Subject, arm_segments
 
 __all__ = [
     "DEFAULT_BODY_SUBJECT",
@@ -176,7 +172,6 @@ class _Row(NamedTuple):
 def de_leva_table() -> dict[str, dict[str, _Row]]:
     """``{sex: {row name: (length [m], mass fraction, CoM fraction, (rg_sag, rg_trans, rg_long))}}`` from
     ``data/body/segments_de_leva.csv`` (fractions, not percent). Errors name the file and line."""
-    from ...resources import data_dir
 
     path = data_dir() / "body" / "segments_de_leva.csv"
     if not path.is_file():

@@ -71,15 +71,10 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from ...errors import InputError
-from .anthropometry import (
-    DEFAULT_BODY_SUBJECT,
-    SEGMENTS,
-    BodySubject,
-    segments_and_dimensions,
-    validate_body_subject,
-)
 from ... import precision
+from ...errors import InputError
+from ...resources import data_dir
+from .anthropometry import DEFAULT_BODY_SUBJECT, SEGMENTS, BodySubject, segments_and_dimensions, validate_body_subject
 
 __all__ = [
     "DOF_NAMES",
@@ -213,8 +208,6 @@ def _numeric_layout(subject: BodySubject) -> dict:
 
 @cache
 def _posture_table() -> dict[str, dict[str, float]]:
-    from ...resources import data_dir
-
     path = data_dir() / "body" / "posture.csv"
     if not path.is_file():
         raise InputError(f"posture table not found: {path}")

@@ -21,21 +21,25 @@ from the seated posture at rest, under a scenario's vehicle pulse for ``duration
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+
+from ...control import controller, delay_init, delay_lag, delay_length, delay_push, delay_read
+from ...loop import SaveAt, run_loop
+from .controller import body_preset, dof_group_index
+from .passive import load_passive, passive_moment
+from .physics import device_model, forward as body_forward, step as body_step
+from .restraints import place
+from .rollout import BodyProtocol, Loads, _per_dof, external_loads, plant_for
+from .scenario import load_scenario, pulse_from_scenario
 
 __all__ = ["compare"]
 
 
 def _setup(subject, scenario, occupant, duration, dtype):
-    import dataclasses
-
-    import jax.numpy as jnp
-    import mujoco
-
-    from .passive import load_passive
-    from .restraints import place
-    from .rollout import BodyProtocol, Loads, plant_for
-    from .scenario import load_scenario, pulse_from_scenario
+    import jax.numpy as jnp  # deferred: JAX on first use
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     plant = plant_for(subject, occupant)
     sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
@@ -65,19 +69,9 @@ def compare(*, subject=None, scenario: str = "braking", occupant: str = "driver"
 
     Returns ``{"max_site_error_m", "steps", "final_head_x_m"}``.
     """
-    import jax
-    import jax.numpy as jnp
-    import mujoco
-
-    from ...control import controller, delay_init, delay_lag, delay_length, delay_push, delay_read
-    from .controller import body_preset
-    from .rollout import _per_dof, external_loads
-    from .controller import dof_group_index
-    from .passive import passive_moment
-    from .physics import device_model
-    from .physics import forward as body_forward
-    from .physics import step as body_step
-    from ...loop import SaveAt, run_loop
+    import jax  # deferred: JAX on first use
+    import jax.numpy as jnp  # deferred: JAX on first use
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     dtype = jnp.zeros(()).dtype
     plant, sc, passive, model, tau_g, loads, c_imp = _setup(subject, scenario, occupant, duration, dtype)

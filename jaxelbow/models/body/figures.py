@@ -17,6 +17,8 @@ import numpy as np
 from ..._io import atomic_path
 from ...errors import InputError
 from ...model import display_unit
+from .anthropometry import SEGMENTS
+from .rollout import STICK_SITES
 
 __all__ = ["plot_body_run", "plot_population_fit", "STICK_CHAINS", "keyframe_times", "stick_views", "MAX_KEYFRAMES"]
 
@@ -68,18 +70,15 @@ _CARLSSON_2011 = {"head": (97.0, 47.0), "chest": (55.0, 26.0)}
 
 
 def _check_order():
-    from .anthropometry import SEGMENTS
-    from .rollout import STICK_SITES
-
     if tuple(_SEG) != tuple(SEGMENTS) or tuple(_SITE) != tuple(STICK_SITES):
         raise InputError("stick-figure point order differs from the rollout's (jaxelbow.models.body.figures)")
 
 
 def _plt():
-    import matplotlib
+    import matplotlib  # deferred: matplotlib, figures only
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
 
     return plt
 
@@ -104,7 +103,7 @@ def plot_body_run(path, out, title: str, *, literature: bool = False, views=None
     if stick.ndim != 3:
         raise InputError("plot_body_run takes the outputs of one parameter set")
     plt = _plt()
-    from matplotlib import cm
+    from matplotlib import cm  # deferred: matplotlib, figures only
 
     t = np.asarray(out.time)
     keys = sorted({int(np.argmin(np.abs(t - tk))) for tk in keyframe_times(float(t[-1]))})

@@ -34,8 +34,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..._mjx import mjx
+from ...control import controller, delay_init, delay_lag, delay_length, delay_push, delay_read
 from ...errors import InputError
 from ...loop import SaveAt, run_loop
+from ..elbow.dynamics import activation_rate, passive_torque
+from ..elbow.params import ElbowParams, validate_params
+from ..elbow.presets import preset
+from .anthropometry import DEFAULT_BODY_SUBJECT, validate_body_subject
+from .builder import build_spec
+from .physics import device_model_cached
+from .scenario import Scenario, load_scenario
 
 __all__ = ["JerkOutputs", "JerkPlant", "jerk_plant", "simulate_jerk", "summarize_jerk"]
 
@@ -66,14 +75,12 @@ class JerkPlant:
     @property
     def mjx_model(self):
         """The MJX model in the current default float width (float64 under ``jax.enable_x64``)."""
-        from .physics import device_model_cached
 
         return device_model_cached(self, self.model, "mjx")
 
 
 def jerk_plant(subject, spec) -> JerkPlant:
     """Build (or fetch) the locked model for ``subject`` and the scenario's ``[elbow_jerk]`` spec."""
-    from .anthropometry import DEFAULT_BODY_SUBJECT, validate_body_subject
 
     subject = DEFAULT_BODY_SUBJECT if subject is None else subject
     validate_body_subject(subject)
@@ -82,9 +89,7 @@ def jerk_plant(subject, spec) -> JerkPlant:
 
 @functools.cache  # one plant per subject (its values) and test set-up
 def _build(subject, spec) -> JerkPlant:
-    import mujoco
-
-    from .builder import build_spec
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     side = spec.arm[0]
     posture = {f"shoulder_{side}_flex": float(np.degrees(spec.shoulder_flex_rad)),
@@ -124,11 +129,7 @@ def _build(subject, spec) -> JerkPlant:
 
 
 def _run_one(p, plant: JerkPlant, scenario, output_dt: float, max_latency: float, blend: float, m):
-    from ..._mjx import mjx
-
-    mjx = mjx()
-    from ...control import controller, delay_init, delay_lag, delay_length, delay_push, delay_read
-    from ..elbow.dynamics import activation_rate, passive_torque
+    mj = mjx()
 
     spec = scenario.elbow_jerk
     dtype = m.opt.timestep.dtype
@@ -143,8 +144,8 @@ def _run_one(p, plant: JerkPlant, scenario, output_dt: float, max_latency: float
     nbody = plant.model.nbody
     point = jnp.asarray(plant.load_point, dtype)
 
-    d = mjx.make_data(m).replace(qpos=jnp.asarray([plant.q0], dtype))
-    d = mjx.forward(m, d)
+    d = mj.make_data(m).replace(qpos=jnp.asarray([plant.q0], dtype))
+    d = mj.forward(m, d)
     y0 = d.site_xpos[plant.grip_site, 2]
 
     def load_force(d, on):
@@ -167,7 +168,7 @@ def _run_one(p, plant: JerkPlant, scenario, output_dt: float, max_latency: float
         tau_p = passive_torque(theta, omega, p, blend)
         on = (n * dt >= spec.jerk_time_s - 0.5 * dt).astype(dtype)
         d = d.replace(qfrc_applied=(tau_a + tau_p).astype(dtype), xfrc_applied=load_force(d, on))
-        d = mjx.step(m, d)  # its kinematics are those of the state at step n (it integrates after them)
+        d = mj.step(m, d)  # its kinematics are those of the state at step n (it integrates after them)
         out = (theta[0], d.site_xpos[plant.grip_site, 2] - y0, tau_a[0], tau_p[0])
         return (d, integ + dt * d_integ, act + dt * d_act, line), out  # explicit Euler for the controller's states
 
@@ -193,9 +194,6 @@ def simulate_jerk(params=None, subject=None, scenario="elbow-jerk", *, condition
     (name, path or :class:`~jaxelbow.models.body.scenario.Scenario`). ``output_dt`` defaults to the step;
     ``max_latency`` sizes the delay line; ``damping_blend`` as the elbow's ``Protocol``.
     """
-    from ..elbow.params import ElbowParams, validate_params
-    from ..elbow.presets import preset
-    from .scenario import Scenario, load_scenario
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if sc.kind != "elbow-jerk" or sc.elbow_jerk is None:

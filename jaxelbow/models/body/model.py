@@ -17,21 +17,28 @@ starts at t = 0); a pre-tensioned belt's record starts earlier and is refused th
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Mapping
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..._io import finite_number, number_value, read_csv_table
 from ...errors import InputError
-from ...execution import DEFAULT_EXECUTION, Execution
-from .anthropometry import DEFAULT_BODY_SUBJECT, BodySubject
+from ...execution import DEFAULT_EXECUTION, Execution, is_concrete, map_chunks
+from ...structure import named_free
+from .anthropometry import DEFAULT_BODY_SUBJECT, BodySubject, validate_body_subject
 from .controller import BODY_CONDITIONS, BODY_PARAM_UNITS, GROUPS, BodyParams, body_preset
 from .data import CHANNEL_UNITS
+from .passive import load_passive
 from .population import BodyDesign
-from .rollout import BodyProtocol
+from .rollout import BodyProtocol, _compiled, _validate, plant_for
+from .scenario import load_scenario, read_pulse_csv, record_scenario, scenario_from_pulse
 
 __all__ = ["BodyModel", "BODY", "BODY_CHANNELS", "BODY_BOUNDS"]
 
@@ -101,7 +108,6 @@ class BodyModel:
     def structures(self):
         """Named structures for model selection (``jaxelbow select --model body``): neck and spine
         gains; with their latencies (the fit's default); with the head- and torso-in-space weights."""
-        from ...structure import named_free
 
         gains = ("kp_neck", "kp_spine")
         lat = gains + ("latency_neck", "latency_spine")
@@ -112,8 +118,6 @@ class BodyModel:
         return body_preset(condition)
 
     def validate(self, params: BodyParams, protocol: BodyProtocol) -> None:
-        from .rollout import _validate
-
         if not isinstance(protocol, BodyProtocol):
             raise InputError(f"protocol must be a BodyProtocol, got {type(protocol).__name__}")
         if protocol.keep_settling:
@@ -127,10 +131,6 @@ class BodyModel:
         leading batch axes on the parameters and the subject (:class:`BodySubject`), broadcast
         together. ``execution.chunk_size`` bounds the sets simulated at once (chunks run one after
         another: memory flat in the batch size)."""
-        from ...execution import is_concrete
-        from .anthropometry import validate_body_subject
-        from .passive import load_passive
-        from .rollout import _compiled, plant_for
 
         if not isinstance(subject, BodySubject):
             raise InputError(f"subject must be a BodySubject, got {type(subject).__name__}")
@@ -170,8 +170,6 @@ class BodyModel:
     population: BodyDesign = field(default_factory=BodyDesign)
 
     def validate_subject(self, subject) -> None:
-        from .anthropometry import validate_body_subject
-
         validate_body_subject(subject)
 
     def subjects_table(self, path=None) -> dict:
@@ -181,13 +179,10 @@ class BodyModel:
             raise InputError(f"model {self.name!r} has no subjects file of its own; give one (columns subject,height_m,"
                              f"body_mass_kg,sex), or subjects as {self.subject_label!r} or inline tables of "
                              f"{', '.join(BodySubject._fields)}")
-        from pathlib import Path
 
-        from ..._io import finite_number, read_csv_table
 
         if not Path(path).is_file():
             raise InputError(f"{path}: subjects file not found")
-        from .anthropometry import validate_body_subject
 
         cols = ("subject", "height_m", "body_mass_kg", "sex")
         header, rows = read_csv_table(path, cols, empty="no subject rows", hint="; need " + ",".join(cols))
@@ -218,11 +213,7 @@ class BodyModel:
         ``pulse`` (a vehicle-motion CSV, docs/formats.md), ``occupant``, ``output_dt``, ``max_latency``,
         ``settle_frequency`` (:class:`BodyProtocol`), and the scenario's ``duration_s``, ``settle_s``,
         ``dt_s`` as overrides. Paths are relative to the sweep file."""
-        import dataclasses
-        from pathlib import Path
 
-        from ..._io import number_value
-        from .scenario import load_scenario, read_pulse_csv, scenario_from_pulse
 
         where = f"{src}: [protocol]"
         table = {} if table is None else table
@@ -284,9 +275,6 @@ class BodyModel:
                              "dt": protocol.dt, "output_dt": protocol.output_dt, "max_latency": protocol.max_latency}}
 
     def fit_setup(self, record: Mapping) -> tuple:
-        from .anthropometry import validate_body_subject
-        from .scenario import record_scenario
-
         try:
             pr, su = dict(record["protocol"]), dict(record["subject"])
             sc = record_scenario(str(pr["scenario"]), float(pr["duration_s"]), float(pr["settle_s"]))
@@ -311,10 +299,7 @@ def _chunked(plant, protocol, chunk: int, per_subject: bool):
     """The rollout over a batch larger than ``chunk``: chunks one after another, jitted once per
     plant (one per occupant kind), protocol and chunk size (an eager call would otherwise trace the
     whole loop again)."""
-    import jax
 
-    from ...execution import map_chunks
-    from .rollout import _compiled
 
     run = _compiled(plant, protocol, True, per_subject=per_subject)
 

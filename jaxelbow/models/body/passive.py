@@ -41,9 +41,10 @@ from typing import NamedTuple, Sequence
 import jax.numpy as jnp
 import numpy as np
 
-from ..elbow.dynamics import damping
 from ..._io import finite_number, read_csv_table
 from ...errors import InputError
+from ...resources import data_dir
+from ..elbow.dynamics import damping
 
 __all__ = ["DOF_NAMES", "JOINTS", "PassiveParams", "load_passive", "passive_moment", "end_range", "default_passive_csv",
            "COLUMNS", "END_LINEAR_FROM"]
@@ -88,7 +89,6 @@ class PassiveParams(NamedTuple):
 
 def default_passive_csv() -> Path:
     """The shipped table, ``data/body/passive_joints.csv``."""
-    from ...resources import data_dir
 
     return data_dir() / "body" / "passive_joints.csv"
 

@@ -61,6 +61,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..._mjx import mjx
+
 __all__ = ["ENGINES", "Kinematics", "Posture", "TreeModel", "device_model", "device_model_cached", "step", "forward", "of_data"]
 
 ENGINES = ("tree", "mjx")
@@ -190,8 +192,6 @@ def device_model(model, engine: str = "tree"):
     width (float64 under ``jax.enable_x64``): a :class:`TreeModel` for ``"tree"`` (checked here:
     ValueError naming what the engine does not model), ``mjx.put_model(model)`` for ``"mjx"``."""
     if engine == "mjx":
-        from ..._mjx import mjx
-
         return mjx().put_model(model)
     if engine != "tree":
         raise ValueError(f"engine={engine!r}; valid: {', '.join(ENGINES)}")
@@ -257,7 +257,7 @@ def device_model_cached(owner, model, engine: str = "tree"):
 
 def _check_model(m) -> None:
     """Refuse what the tree engine does not model (its static settings; ValueError naming it)."""
-    import mujoco
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     if int(m.opt.integrator) != int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST):
         raise ValueError(f"integrator {m.opt.integrator!r}: the tree engine is MuJoCo's implicitfast step")
@@ -476,8 +476,6 @@ def forward(m, qpos, qvel=None, engine: str = "tree") -> Posture:
     ``mjx.forward`` at its start. ``engine="tree"``: composite rigid bodies and recursive
     Newton–Euler on the tree; ``"mjx"``: ``mjx.forward`` and ``mjx.full_m``."""
     if engine == "mjx":
-        from ..._mjx import mjx
-
         mj = mjx()
         qvel = jnp.zeros(m.nv, qpos.dtype) if qvel is None else qvel
         d = mj.forward(m, mj.make_data(m).replace(qpos=qpos, qvel=qvel))
@@ -639,11 +637,9 @@ def _tree_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
 
 
 def _mjx_step(m, qpos, qvel, qfrc_applied, xfrc_applied, damping):
-    from ..._mjx import mjx
-
-    mjx = mjx()
-    d = mjx.make_data(m).replace(qpos=qpos, qvel=qvel, qfrc_applied=qfrc_applied, xfrc_applied=xfrc_applied)
-    d = mjx.step(m.replace(dof_damping=damping), d)
+    mj = mjx()
+    d = mj.make_data(m).replace(qpos=qpos, qvel=qvel, qfrc_applied=qfrc_applied, xfrc_applied=xfrc_applied)
+    d = mj.step(m.replace(dof_damping=damping), d)
     return d.qpos, d.qvel, of_data(d)
 
 

@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ...errors import InputError
+from ...resources import data_dir
 
 __all__ = ["Element", "Restraints", "load_restraints", "place", "site_forces", "forces_to_xfrc", "KINDS"]
 
@@ -94,8 +95,6 @@ def _tuple3(where, v):
 def load_restraints(path=None, occupant: str = "driver") -> tuple[Element, ...]:
     """The elements of ``occupant`` from a restraints TOML (default: the shipped one)."""
     if path is None:
-        from ...resources import data_dir
-
         path = data_dir().joinpath(*RESTRAINTS_FILE)
     path = Path(path)
     try:
@@ -139,7 +138,7 @@ def load_restraints(path=None, occupant: str = "driver") -> tuple[Element, ...]:
 def place(elements, model, site_xpos) -> Restraints:
     """Put the elements on the occupant's reference posture (``site_xpos``: (nsite, 3), world; may
     be traced, so that each subject of a batch places them on its own posture)."""
-    import mujoco
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     def sid(name, where):
         i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)

@@ -25,6 +25,7 @@ may even be differentiated).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -34,10 +35,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..._export_cache import cached
 from ...control import controller, delay_init, delay_lag, delay_length, delay_push, delay_read
 from ...errors import InputError
 from ...loop import SaveAt, run_loop
-from .controller import GROUPS, BodyParams, dof_group_index
+from .anthropometry import DEFAULT_BODY_SUBJECT, BodySubject, validate_body_subject
+from .builder import DOF_NAMES, build_model, posture_qpos, subject_fields
+from .controller import GROUP_JOINTS, GROUPS, BodyParams, body_preset, dof_group_index
+from .passive import load_passive, passive_moment
+from .physics import ENGINES, device_model_cached, forward as body_forward, step as body_step
+from .restraints import forces_to_xfrc, load_restraints, place, site_forces
+from .scenario import Scenario, inertial_acceleration, load_scenario, pulse_from_scenario, yaw_acceleration
 
 __all__ = ["BodyProtocol", "BodyOutputs", "SAVE", "STICK_SITES", "CHANNEL_SITES", "ONSET_THRESHOLD_N_M", "simulate", "summarize", "plant_for"]
 
@@ -77,15 +85,12 @@ class BodyProtocol:
     engine: str = "tree"
 
     def __post_init__(self):
-        from .scenario import Scenario, load_scenario
-
         if not isinstance(self.scenario, Scenario):
             object.__setattr__(self, "scenario", load_scenario(self.scenario))
         if self.occupant not in ("driver", "passenger"):
             raise InputError(f"occupant={self.occupant!r}; valid: driver, passenger")
         if self.belt not in ("standard", "pretensioned"):
             raise InputError(f"belt={self.belt!r}; valid: standard, pretensioned")
-        from .physics import ENGINES
 
         if self.engine not in ENGINES:
             raise InputError(f"engine={self.engine!r}; valid: {', '.join(ENGINES)}")
@@ -176,13 +181,12 @@ class BodyPlant:
         """The model the physics step of ``engine`` takes (jaxelbow.models.body.physics.device_model: a
         TreeModel, or an mjx.Model), in the current default float width (float64 under
         ``jax.enable_x64``), built once."""
-        from .physics import device_model_cached
 
         return device_model_cached(self, self.model, engine)
 
     @cached_property
     def body_ids(self) -> dict:
-        import mujoco
+        import mujoco  # deferred: MuJoCo, when a model is built
 
         def bid(name):
             i = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
@@ -194,7 +198,7 @@ class BodyPlant:
 
     @cached_property
     def site_ids(self) -> np.ndarray:
-        import mujoco
+        import mujoco  # deferred: MuJoCo, when a model is built
 
         ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s) for s in CHANNEL_SITES.values()]
         missing = [s for s, i in zip(CHANNEL_SITES.values(), ids) if i < 0]
@@ -204,14 +208,13 @@ class BodyPlant:
 
     @cached_property
     def stick_site_ids(self) -> np.ndarray:
-        import mujoco
+        import mujoco  # deferred: MuJoCo, when a model is built
 
         return np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s) for s in STICK_SITES], np.int32)
 
     @cached_property
     def segment_of_dof(self) -> np.ndarray:
         """Per DOF: 0 joint only, 1 head-in-space (neck joints), 2 torso-in-space (spinal joints)."""
-        from .controller import GROUP_JOINTS
 
         out = []
         for d in self.dofs:
@@ -222,7 +225,6 @@ class BodyPlant:
 
 def plant_for(subject=None, occupant: str = "driver", posture: str | None = None) -> BodyPlant:
     """Build (or fetch from the cache) the occupant model for ``subject``."""
-    from .anthropometry import DEFAULT_BODY_SUBJECT, validate_body_subject
 
     subject = DEFAULT_BODY_SUBJECT if subject is None else subject
     validate_body_subject(subject)
@@ -232,10 +234,7 @@ def plant_for(subject=None, occupant: str = "driver", posture: str | None = None
 @functools.cache
 def _build_plant(subject, occupant, posture) -> BodyPlant:
     """One plant per subject (its values), occupant kind and posture: built once."""
-    import mujoco
-
-    from .builder import build_model, posture_qpos
-    from .restraints import load_restraints
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     model = build_model(subject, posture)
     qpos0 = np.asarray(posture_qpos(model, posture), float)
@@ -266,11 +265,6 @@ class _Carry(NamedTuple):
 def _run_one(params: BodyParams, plant: BodyPlant, protocol: BodyProtocol, passive, m, stick: bool = False):
     """One parameter set: the settling phase, then the record, in one scan (one compiled
     physics step). Returns the BodyOutputs fields but time, on the output grid from the record's start."""
-    from .passive import passive_moment
-    from .physics import forward as body_forward
-    from .physics import step as body_step
-    from .restraints import place
-    from .scenario import pulse_from_scenario
 
     dtype = m.opt.timestep.dtype
     dt = protocol.dt
@@ -424,8 +418,6 @@ def external_loads(L: Loads, site_xpos, cvel, subtree_com, xipos, t, loaded):
     MuJoCo): seat, floor, wheel and belt penalties at the sites and the inertial field −m·a_vehicle
     on every body from the record's start (``loaded`` = 0 while settling). One implementation for the
     rollout and the C MuJoCo cross-check (jaxelbow.models.body.crosscheck)."""
-    from .restraints import forces_to_xfrc, site_forces
-    from .scenario import inertial_acceleration, yaw_acceleration
 
     w = cvel[L.site_body, :3]
     v = cvel[L.site_body, 3:]
@@ -446,7 +438,6 @@ def _pretension_time(scenario) -> float:
     """When the pre-tensioner fires: the scenario's lead before its pulse onset (Ólafsdóttir et al.
     2013: 200 ms before the deceleration). ``belt="pretensioned"`` turns the scenario's
     pre-tensioner on; a scenario without its settings (force 0) is refused."""
-    import dataclasses
 
     if not scenario.has_motion:
         raise InputError(f"scenario {scenario.name!r} has no vehicle pulse: a pre-tensioned belt has nothing to precede")
@@ -468,9 +459,6 @@ def simulate(params=None, protocol: BodyProtocol = BodyProtocol(), *, subject=No
     torques after t = 0 (the holding torque stays: the occupant is not dropped). ``save``:
     :data:`SAVE`. Returns :class:`BodyOutputs`.
     """
-    from .anthropometry import DEFAULT_BODY_SUBJECT, BodySubject, validate_body_subject
-    from .controller import body_preset
-    from .passive import load_passive
 
     if not isinstance(protocol, BodyProtocol):
         raise InputError(f"protocol must be a BodyProtocol, got {type(protocol).__name__}")
@@ -532,9 +520,6 @@ def _compiled(plant, protocol, batched, stick=False, per_subject=True):
 
 @functools.cache  # plants are built once per subject and occupant (_build_plant): one program each
 def _compile(plant, protocol, batched, stick, per_subject):
-    from ..._export_cache import cached
-    from .builder import subject_fields
-
     def one(p, subj, pas, m):
         m = m.replace(**subject_fields(plant.model, subj))
         return _run_one(p, plant, protocol, pas, m, stick)
@@ -555,8 +540,6 @@ def summarize(out: BodyOutputs) -> dict:
     roll in space (about the vehicle's x axis, the signed value of largest magnitude); the peak belt
     force; and the onset time of each group's active torque (:data:`ONSET_THRESHOLD_N_M`; None if it
     never exceeds it). mm, deg, ms, N; one set."""
-    from .builder import DOF_NAMES
-    from .controller import dof_group_index
 
     t = np.asarray(out.time)
     pts = np.asarray(out.points)

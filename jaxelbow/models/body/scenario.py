@@ -43,6 +43,7 @@ Accelerations in files are in g (9.81 m/s², :data:`G`); inside the library ever
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass
@@ -52,8 +53,9 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from ..._io import finite_number, read_csv_table
+from ..._io import finite_number, number_value, read_csv_table
 from ...errors import InputError
+from ...resources import data_dir
 
 __all__ = [
     "G", "MAX_ACCEL_G", "Pulse", "PulseSpec", "PretensionSpec", "ElbowJerkSpec", "Scenario", "SCENARIO_KINDS",
@@ -199,7 +201,6 @@ class Scenario:
 
 def scenarios_dir() -> Path:
     """The shipped scenario folder, ``data/body/scenarios``."""
-    from ...resources import data_dir
 
     return data_dir() / "body" / "scenarios"
 
@@ -217,7 +218,6 @@ RECORD_RANGES = {"duration_s": (0.1, 5.0), "settle_s": (0.2, 5.0)}
 def record_scenario(name: str, duration_s: float | None = None, settle_s: float | None = None) -> Scenario:
     """The shipped vehicle scenario ``name`` with its record (``duration_s``) and settling
     (``settle_s``) replaced where given (within :data:`RECORD_RANGES`): what a fit.json records."""
-    import dataclasses
 
     sc = load_scenario(name)
     if sc.kind != "vehicle":
@@ -260,8 +260,6 @@ def _unknown(where: str, got, valid) -> None:
 
 
 def _number(where: str, v, *, lo: float | None = None, positive: bool = False) -> float:
-    from ..._io import number_value
-
     x = number_value(where, v)
     if positive and x <= 0:
         raise InputError(f"{where}={v!r} must be > 0")

@@ -16,6 +16,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from ...errors import InputError
+from ...resources import subjects_csv
 
 __all__ = [
     "Subject",
@@ -96,7 +97,7 @@ def arm_segments(subject: Subject) -> ArmSegments:
 
 def validate_subject(subject: Subject) -> None:
     """Raise InputError for a non-finite or non-positive stature or mass (concrete values only)."""
-    import numpy as np
+    import numpy as np  # deferred: NumPy on first use
 
     for name, value, lo, hi in (
         ("height_m", subject.height_m, 0.5, 2.5),
@@ -117,8 +118,6 @@ def load_subjects(path: str | Path | None = None) -> dict[int, Subject]:
     Errors name the file and line. Returns ``{subject id: Subject}``.
     """
     if path is None:
-        from ...resources import subjects_csv
-
         path = subjects_csv()
     path = Path(path)
     if not path.is_file():

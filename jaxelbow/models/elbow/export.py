@@ -21,12 +21,20 @@ perturbation's direction).
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
 from ...errors import InputError
-from ...formats.lsdyna import (CONVERSIONS, conversion_comments, damping_curve, define_curve, joint_stiffness_generalized,
-                      parameter, wrap_comments)
+from ...formats.lsdyna import (
+    CONVERSIONS,
+    conversion_comments,
+    damping_curve,
+    define_curve,
+    joint_stiffness_generalized,
+    parameter,
+    wrap_comments,
+)
 from .anthropometry import AVERAGE_SUBJECT, arm_segments
 from .dynamics import build_plant
 from .protocol import Protocol
@@ -109,7 +117,7 @@ def _check_exportable(params) -> None:
 
 def mjcf_plant(params, *, subject=AVERAGE_SUBJECT, protocol: Protocol = Protocol(), label: str = "") -> str:
     """The MJCF text of the elbow plant (module docstring)."""
-    import mujoco
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     _check_exportable(params)
     seg = arm_segments(subject)
@@ -148,7 +156,6 @@ def mjcf_plant(params, *, subject=AVERAGE_SUBJECT, protocol: Protocol = Protocol
     a.ctrllimited = False
     spec.compile()
     xml = spec.to_xml()
-    import re
 
     label = re.sub("-(?=-)", "- ", label)  # "--" may not appear inside an XML comment
     header = f"""<!--

@@ -6,15 +6,20 @@ downward negative (docs/channels.md).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Mapping
 
+from ..._io import number_value
+from ...errors import InputError
 from ...execution import DEFAULT_EXECUTION, Execution
-from .anthropometry import AVERAGE_SUBJECT, Subject
+from .anthropometry import AVERAGE_SUBJECT, Subject, load_subjects, validate_subject
 from .params import PARAM_UNITS, ElbowParams, validate_params
 from .population import ElbowDesign
 from .presets import BOUNDS, CONDITION_LABELS, CONDITIONS, PAPER_CORA, preset
 from .protocol import Protocol
+from .rollout import output_times, simulate
+from .structure import paper_activation_structure, paper_kd_structure, paper_structure
 
 __all__ = ["ElbowModel", "ELBOW", "FIT_PARAMS"]
 
@@ -23,8 +28,6 @@ FIT_PARAMS = ("k", "c_ext", "c_flex", "kp", "ki", "kd", "latency")
 
 
 def _structures():
-    from .structure import paper_activation_structure, paper_kd_structure, paper_structure
-
     return {"paper": paper_structure, "paper+kd": paper_kd_structure, "paper+activation": paper_activation_structure}
 
 
@@ -62,8 +65,6 @@ class ElbowModel:
 
     def simulate_channels(self, params, subject=AVERAGE_SUBJECT, protocol: Protocol = Protocol(), *,
                           execution: Execution = DEFAULT_EXECUTION) -> dict:
-        from .rollout import simulate
-
         return {"hand_y": simulate(params, subject, protocol, save="hand", execution=execution)}
 
     # --- what sweeps need besides the core interface (jaxelbow.model)
@@ -79,20 +80,15 @@ class ElbowModel:
     population: ElbowDesign = field(default_factory=ElbowDesign)
 
     def validate_subject(self, subject) -> None:
-        from .anthropometry import validate_subject
-
         validate_subject(subject)
 
     def subjects_table(self, path=None) -> dict:
         """{id: Subject} of a subjects file (default data/subjects.csv)."""
-        from .anthropometry import load_subjects
 
         return load_subjects(path)
 
     def protocol_from_table(self, src: str, table, base_dir=None) -> Protocol:
         """The ``[protocol]`` table of a sweep file: any :class:`Protocol` field (SI)."""
-        from ..._io import number_value
-        from ...errors import InputError
 
         if table is None:
             return Protocol()
@@ -105,15 +101,10 @@ class ElbowModel:
         return Protocol(**vals)
 
     def fit_record(self, subject: Subject, protocol: Protocol) -> dict:
-        import dataclasses
-
         return {"subject": {"height_m": float(subject.height_m), "forearm_hand_kg": float(subject.forearm_hand_kg)},
                 "protocol": dataclasses.asdict(protocol)}
 
     def fit_setup(self, record: Mapping) -> tuple:
-        from ...errors import InputError
-        from .anthropometry import validate_subject
-
         try:
             protocol = Protocol(**record["protocol"])
             subject = Subject(**{k: float(v) for k, v in record["subject"].items()})
@@ -123,8 +114,6 @@ class ElbowModel:
         return subject, protocol
 
     def output_times(self, protocol: Protocol):
-        from .rollout import output_times
-
         return output_times(protocol)
 
 

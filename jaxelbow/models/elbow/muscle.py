@@ -35,6 +35,8 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ...errors import InputError
+from ...resources import data_dir
+from .anthropometry import Subject, arm_segments
 
 __all__ = ["Muscle", "load_muscles", "NeuralControl", "ArmBatch", "build_arms", "simulate_arms",
            "REFERENCE_STATURE", "ELBOW_RANGE"]
@@ -79,8 +81,6 @@ def _rows(path: Path):
 def load_muscles(folder: str | Path | None = None) -> list[Muscle]:
     """The six arm26 elbow muscles of ``data/muscles/`` (or ``folder``)."""
     if folder is None:
-        from ...resources import data_dir
-
         folder = data_dir() / "muscles"
     folder = Path(folder)
     points: dict[str, list] = {}
@@ -152,9 +152,7 @@ def build_arms(heights: Sequence[float], forearm_hand_kg: Sequence[float], stren
     The elbow axis is the z axis (arm26's is within 4° of it); the upper arm hangs vertical and is
     fixed; gravity is −y (arm26's frames). Contacts are off (the arms never touch).
     """
-    import mujoco
-
-    from .anthropometry import Subject, arm_segments
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     muscles = load_muscles() if muscles is None else muscles
     H = np.asarray(heights, float)
@@ -246,7 +244,7 @@ def _set_length_ranges(b: ArmBatch) -> None:
     """Musculotendon length range over the elbow range, and MuJoCo's muscle ``range`` chosen so that
     MuJoCo's normalised length is the fibre length over the optimal fibre length of a rigid tendon:
     (L − l_ts) / l_opt (MuJoCo: range0 + (L − lr0) / L0 with L0 = (lr1 − lr0) / (range1 − range0))."""
-    import mujoco
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     m = b.model
     d = mujoco.MjData(m)
@@ -284,7 +282,7 @@ def _holding(b: ArmBatch, d, cocontraction: np.ndarray) -> np.ndarray:
     """Activations (N, M) that hold every arm still at q0 with the static load: extensors at the
     co-contraction level, flexors at the level that balances gravity, the passive moments and the
     extensors (all flexors the same activation). Raises InputError if the flexors cannot hold."""
-    import mujoco
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     m = b.model
     N, M = b.act_ids.shape
@@ -322,7 +320,7 @@ def simulate_arms(b: ArmBatch, control: Mapping[str, np.ndarray], *, t_start: fl
     flexion change [rad], ``activation`` (N, T, M). The reflexes and the voluntary loop start from
     the state at ``t_start`` (so the static hold has no reflex drive).
     """
-    import mujoco
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     m = b.model
     dt = float(m.opt.timestep)
@@ -379,7 +377,7 @@ def _loop(b, m, d, c, hold, actadr, n_steps, every, t_start, dt, hist_len, d_sho
     """The time loop of :func:`simulate_arms`. Each step: ``mj_step1`` (positions and velocities of
     the current state: kinematics, tendon lengths and velocities), record and sense that state,
     set the excitations and the passive joint moment from it, ``mj_step2`` (forces, integration)."""
-    import mujoco
+    import mujoco  # deferred: MuJoCo, when a model is built
 
     N, M = b.act_ids.shape
     ar = np.arange(N)

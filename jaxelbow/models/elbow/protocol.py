@@ -7,7 +7,7 @@ scenario code stays out of the physics. It is validated on construction.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ...errors import InputError
 
@@ -86,7 +86,7 @@ class Protocol:
     @property
     def buffer_length(self) -> int:
         """Rows of the delay line: lags 0 … ceil(max_latency/dt) + 1 (interpolation needs the next)."""
-        from ...control import delay_length
+        from ...control import delay_length  # deferred: jaxelbow.control imports JAX; the CLI reads protocols first
 
         return delay_length(self.max_latency, self.dt)
 
@@ -98,8 +98,6 @@ class Protocol:
         return t >= self.cut_time - 0.5 * self.dt
 
     def replace(self, **changes) -> "Protocol":
-        from dataclasses import replace
-
         unknown = [k for k in changes if k not in self.__dataclass_fields__]
         if unknown:
             raise InputError(f"unknown protocol field {unknown[0]!r}; valid: {', '.join(self.__dataclass_fields__)}")

@@ -77,14 +77,13 @@ def _paper_build(v):
     return out
 
 
-def paper_structure(model=None, conditions: Sequence[str] = CONDITIONS, free: Sequence[str] | None = None, *,
+def paper_structure(model, conditions: Sequence[str] = CONDITIONS, free: Sequence[str] | None = None, *,
                     name: str = "paper", activation: bool = False, kd: bool = False) -> Structure:
     """The paper's structure on ``conditions`` (a subset keeps only the quantities acting on it).
     Extensions (model selection, docs/fitting.md): ``activation`` adds first-order activation
     dynamics on the active torque with one time constant for tensed and one for relaxed
     (``tau_tensed``, ``tau_relaxed``; not in the paper); ``kd`` frees the derivative gain, which
     the paper dropped."""
-    from .model import ELBOW
 
     conditions = tuple(conditions)
     quantities = _paper_quantities(conditions) + (_activation_quantities(conditions) if activation else ())
@@ -96,15 +95,15 @@ def paper_structure(model=None, conditions: Sequence[str] = CONDITIONS, free: Se
     every = {q.name: q.paper for q in _paper_quantities(CONDITIONS) + (_activation_quantities(CONDITIONS)
                                                                         if activation else ())}
     return Structure(name, conditions, quantities, tuple(free),
-                     lambda v: {c: _paper_build({**every, **v})[c] for c in conditions}, ELBOW)
+                     lambda v: {c: _paper_build({**every, **v})[c] for c in conditions}, model)
 
 
-def paper_activation_structure(model=None, conditions: Sequence[str] = CONDITIONS,
+def paper_activation_structure(model, conditions: Sequence[str] = CONDITIONS,
                                free: Sequence[str] | None = None) -> Structure:
     """``paper+activation``: the paper's structure plus activation dynamics (tau_tensed, tau_relaxed)."""
     return paper_structure(model, conditions, free, name="paper+activation", activation=True)
 
 
-def paper_kd_structure(model=None, conditions: Sequence[str] = CONDITIONS, free: Sequence[str] | None = None) -> Structure:
+def paper_kd_structure(model, conditions: Sequence[str] = CONDITIONS, free: Sequence[str] | None = None) -> Structure:
     """``paper+kd``: the paper's structure with the derivative gain K_d fitted."""
     return paper_structure(model, conditions, free, name="paper+kd", kd=True)
