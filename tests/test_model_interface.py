@@ -2,6 +2,7 @@
 written from the interface alone (a knee: a shank pendulum, 40 lines) is fitted by the shared fit()
 without any change to it (docs/models.md, "Add your own model")."""
 
+import math
 import dataclasses
 import inspect
 from dataclasses import dataclass, field
@@ -340,6 +341,45 @@ def test_traces_formed_from_tests_give_their_subjects_to_the_likelihood_and_the_
     plain = TestTraces({"unaware": {"ankle_x": (t[::10], mean)}})
     with pytest.raises(InputError, match="at least 2 subjects"):
         laplace(result, samples_from_traces(plain, refs), protocol=protocol, profile_points=0, bootstrap=4)
+
+
+def test_several_subjects_tests_give_a_held_out_split_of_subjects():
+    """SYNTHETIC knee tests of 4 subjects (made with a 30 ms latency): ``TestTraces.subset`` forms the
+    mean of the chosen subjects' tests again, and the model selection fits subjects 1 and 3 and scores
+    on 2 and 4, unseen; one subject per condition has nothing to hold out."""
+    from jaxelbow.fit.selection import compare_references, heldout_by_subject
+    from jaxelbow.fit.uncertainty import samples_from_traces
+    from jaxelbow.reference import references_from_traces
+    from jaxelbow.testdata import TestTraces, mean_of_tests
+
+    protocol = KNEE.default_protocol
+    t = np.asarray(KNEE.output_times(protocol))[::10]
+    rng = np.random.default_rng(7)
+    runs = []
+    for s, kp in ((1, 55.0), (2, 58.0), (3, 62.0), (4, 65.0)):
+        y = np.asarray(KNEE.simulate_channels(KNEE.preset("unaware")._replace(kp=kp, delay=0.03),
+                                              protocol=protocol)["ankle_x"])[::10]
+        runs.append((s, 1, t, y + rng.normal(0, 2e-4, t.size)))
+    tm, mean, sd = mean_of_tests(runs)
+    traces = TestTraces({"unaware": {"ankle_x": (tm, mean)}}, {"unaware": {"ankle_x": sd}},
+                        {"unaware": {"ankle_x": runs}})
+    half = traces.subset([2, 4])
+    assert half.subjects() == [2, 4]
+    np.testing.assert_allclose(half["unaware"]["ankle_x"][1], (runs[1][3] + runs[3][3]) / 2, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(half.sd["unaware"]["ankle_x"], np.std([runs[1][3], runs[3][3]], axis=0, ddof=1))
+    assert traces.subset([3]).sd == {}  # one test: no SD
+    with pytest.raises(InputError, match=r"no tests of subjects \[9\]"):
+        traces.subset([9])
+    kw = dict(conditions=["unaware"], channels=["ankle_x"], protocol=protocol)
+    held = heldout_by_subject(traces, **kw)
+    assert held.what == "fitted to subjects 1, 3, scored on subjects 2, 4" and held.key == "subjects"
+    assert heldout_by_subject(traces.subset([1]), **kw) is None
+    refs = references_from_traces(traces, **kw)
+    rows = compare_references(refs, samples_from_traces(traces, refs), KNEE, ("gain+delay",), protocol=protocol,
+                              heldout=held, starts=2, max_steps=60, progress=False)
+    (row,) = rows
+    assert row["heldout"] == held.what and 0 < row["heldout_cora"] <= 1 and math.isfinite(row["heldout_nlpd"])
+    assert "subjects" in row["converged"] and "map_subjects" in row["converged"]
 
 
 def test_a_population_fit_of_a_third_model():

@@ -6,7 +6,7 @@ import json
 import pytest
 
 from jaxelbow.cli import main
-from jaxelbow.cli.commands.simulate import CSV_COLUMNS
+from jaxelbow.models.elbow.export import TRAJECTORY_CSV_COLUMNS as CSV_COLUMNS
 
 
 def run(argv):

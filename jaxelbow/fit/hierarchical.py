@@ -56,19 +56,20 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import precision
-from .._io import progress as progress_bar
+from .._io import progress as progress_bar, write_csv
 from ..errors import InputError, check_nonnegative, check_positive
-from ..formats.dataset import ResponseSet
-from ..models.elbow.anthropometry import load_subjects
+from ..formats.dataset import ResponseSet, condition_corridors
+from ..models.elbow.anthropometry import Subject, load_subjects
 from ..models.elbow.model import ELBOW
 from ..models.elbow.protocol import Protocol
 from ..structure import make_structure
 from ..synth.pid import _video
 from .optimize import FitResult
+from .report import _columns
 from .transforms import to_bounded
 from .uncertainty import LEVEL, _lm, _unconstrained, samples_from_responses
 
-__all__ = ["Hierarchical", "hierarchical_fit", "hierarchical_fit_samples", "population_volunteers"]
+__all__ = ["format_population_table", "predicted_population", "write_subjects_csv", "Hierarchical", "hierarchical_fit", "hierarchical_fit_samples", "population_volunteers"]
 
 
 @dataclass
@@ -487,3 +488,91 @@ def population_volunteers(mean: Mapping[str, float], spread_u: Mapping[str, floa
                     noise = noise_sd * rng.standard_normal(int(frame_rate * 1.2) + 3)
                     traces[(s, c, tr)] = _video(t_sim, y[j], phase, frame_rate, noise)
     return ResponseSet.from_traces(traces, f"<SYNTHETIC: the {structure} structure's PID model, population>"), values
+
+
+def write_subjects_csv(path, h, comments, generating=None) -> None:
+    """population_fit_subjects.csv: per subject and quantity the hierarchical and the independent
+    estimates with their intervals (and, where ``generating`` = {subject: {quantity: value}} is
+    given, a ``generating`` column: empty for data that were not generated), atomically."""
+
+    rows = []
+    for s in h.subjects:
+        for k in h.names:
+            lo, hi = h.subject_intervals[s][k]
+            ilo, ihi = h.independent_intervals[s][k]
+            row = [s, k, f"{h.subject_values[s][k]:.6g}", f"{lo:.6g}", f"{hi:.6g}",
+                   f"{h.independent_values[s][k]:.6g}", f"{ilo:.6g}", f"{ihi:.6g}"]
+            if generating is not None:
+                row.append(f"{generating[s][k]:.6g}" if s in generating else "")
+            rows.append(row + [h.units[k]])
+    write_csv(path, ["subject", "quantity", "hierarchical", "hierarchical_lo", "hierarchical_hi", "independent",
+                     "independent_lo", "independent_hi"] + (["generating"] if generating is not None else []) + ["unit"],
+              rows, comments=comments)
+
+
+def predicted_population(h, pooled, seed, n: int = 200) -> dict:
+    """The elbow's predicted population: corridors of ``n`` virtual subjects drawn from the fitted
+    population (u ~ N(mu, tau^2); the data subjects' Table 1 anthropometry in turn), {condition:
+    {"predicted": Corridor, "subtitle": ...}} (``jaxelbow population --fit``'s figure)."""
+
+    rng = np.random.default_rng(seed)
+    st = pooled.structure
+    u = h.mu_u + h.tau_u * rng.standard_normal((n, len(h.names)))
+    vals = dict(pooled.values)
+    for j, k in enumerate(h.names):
+        vals[k] = to_bounded(jnp.asarray(u[:, j]), *h.bounds[k])
+    subjects = load_subjects()
+    ids = [s for s in h.subjects if s in subjects] or sorted(subjects)
+    subj = Subject(jnp.asarray([float(subjects[ids[i % len(ids)]].height_m) for i in range(n)])[:, None],
+                   jnp.asarray([float(subjects[ids[i % len(ids)]].forearm_hand_kg) for i in range(n)])[:, None])
+    protocol = ELBOW.default_protocol
+    with precision.analysis():
+        y = np.asarray(ELBOW.simulate_channels(st.params(vals), subj, protocol)["hand_y"], float)  # (n, C, T)
+    t = np.arange(y.shape[-1]) * protocol.output_dt
+    traces = {(i + 1, c, 1): (t, y[i, j]) for i in range(n) for j, c in enumerate(st.conditions)}
+    cor = condition_corridors(ResponseSet.from_traces(traces, "<predicted population>"))
+    return {c: {"predicted": cor[c][0], "subtitle": "predicted: u ~ N(mu, tau^2) of the population fit"}
+            for c in st.conditions}
+
+
+def format_population_table(h, synthetic: bool, truth=None) -> str:
+    """The population fit's text table; ``truth``: the SYNTHETIC demonstration's generating values (the
+    population's centre, the drawn subjects' median and each subject's), printed beside the fit."""
+
+    pct = f"{h.level:.0%}"
+    lines = ([("fitted to SYNTHETIC virtual volunteers (jaxelbow synth), not measured data" if truth is None else
+               "fitted to SYNTHETIC occupants made by the body model, not measured data")] if synthetic else [])
+    lines.append(f"population fit: {len(h.subjects)} subjects, {h.iterations} EM steps"
+                 + ("" if h.converged else " (NOT converged)"))
+    rows = [["quantity", "median", f"{pct} interval", "spread tau (u)", f"{pct} interval", "middle 68 %",
+             "indep. SD (u)", "hier. SD (u)", "unit"]]
+    for k in h.names:
+        lo, hi = h.mean_interval[k]
+        slo, shi = h.spread_interval_u[k]
+        r0, r1 = h.range68[k]
+        rows.append([k, f"{h.mean[k]:.4g}", f"[{lo:.4g}, {hi:.4g}]", f"{h.spread_u[k]:.3g}",
+                     f"[{slo:.3g}, {'open' if shi is None else f'{shi:.3g}'}]",
+                     f"{r0:.4g}-{r1:.4g}", f"{h.independent_spread_u[k]:.3g}", f"{h.hierarchical_spread_u[k]:.3g}",
+                     h.units[k] + ("  (not determined)" if k in h.undetermined else "")])
+    if truth is not None:
+        rows[0].insert(3, "generating median")
+        for r, k in zip(rows[1:], h.names):
+            r.insert(3, f"{truth['median'][k]:.4g}")
+    lines += _columns(rows, "lrrrrrrr" + ("r" if truth is not None else "") + "l")
+    lines.append("  u: the fit's unconstrained coordinate (logit of the position within the bounds, in log scale for "
+                 "positive lower bounds); indep./hier. SD: spread over subjects of the independent and the "
+                 "hierarchical per-subject estimates (shrinkage where hier. < indep.)")
+    lines.append("")
+    rows = [["subject", *h.names]]
+    for s in h.subjects:
+        rows.append([str(s), *(f"{h.subject_values[s][k]:.4g}" for k in h.names)])
+        rows.append(["  indep.", *(f"{h.independent_values[s][k]:.4g}" for k in h.names)])
+        if truth is not None:
+            rows.append(["  generating", *(f"{truth['subjects'][s][k]:.4g}" for k in h.names)])
+    lines += _columns(rows, "l" + "r" * len(h.names))
+    if truth is not None:
+        inside = [k for k in h.names if h.mean_interval[k][0] <= truth["median"][k] <= h.mean_interval[k][1]]
+        lines.append(f"generating median over the {len(h.subjects)} occupants inside the population median's interval: "
+                     f"{len(inside)} of {len(h.names)}" + ("" if len(inside) == len(h.names) else " (outside: " + ", ".join(
+                         k for k in h.names if k not in inside) + ")"))
+    return "\n".join(lines)

@@ -23,14 +23,15 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .. import precision
+from .._io import write_csv
 from ..errors import InputError
-from ..reference import iso_score, references_from_responses
+from ..reference import iso_score, references_from_responses, references_from_traces
 from ..structure import make_structure
 from .optimize import fit, score_exact
 from .report import _columns
-from .uncertainty import AUTOCORRELATED, Samples, laplace, predictive_nll, samples_from_responses
+from .uncertainty import AUTOCORRELATED, Samples, laplace, predictive_nll, samples_from_responses, samples_from_traces
 
-__all__ = ["compare", "compare_references", "HeldOut", "CANDIDATES", "format_selection"]
+__all__ = ["write_selection_csv", "SELECTION_COLUMNS", "compare", "compare_references", "HeldOut", "CANDIDATES", "format_selection"]
 
 #: default candidates: (label, structure name)
 CANDIDATES = ("paper", "paper+kd", "paper+activation", "free")
@@ -67,6 +68,30 @@ class HeldOut:
     test_samples: Samples
     what: str
     key: str = "heldout_fit"  #: the row's ``converged`` entries: ``key`` and ``"map_" + key``
+
+
+def heldout_by_subject(traces, *, conditions: Sequence[str], channels: Sequence[str], protocol,
+                       weights: Mapping[str, float] | None = None, source: str = "<memory>") -> HeldOut | None:
+    """A held-out split of test traces formed from several subjects' tests
+    (:class:`jaxelbow.testdata.TestTraces` with ``trials``): every second subject (in sorted order,
+    starting with the second) is held out, the fit sees the mean of the others and is scored on the
+    mean of the held-out ones. None where a condition holds the tests of fewer than 2 subjects
+    (nothing to hold out)."""
+    subjects = traces.subjects() if hasattr(traces, "subjects") else []
+    if len(subjects) < 2 or any(len(traces.subjects(c)) < 2 for c in conditions):
+        return None
+    test = subjects[1::2]
+    train = [s for s in subjects if s not in test]
+    if any(not set(traces.subjects(c)) & set(train) or not set(traces.subjects(c)) & set(test) for c in conditions):
+        return None  # a condition would lose all its tests on one side
+    parts = []
+    for who in (train, test):
+        tr = traces.subset(who)
+        refs = references_from_traces(tr, conditions=conditions, channels=channels, protocol=protocol, weights=weights,
+                                      source=source)
+        parts += [refs, samples_from_traces(tr, refs, source=source)]
+    return HeldOut(*parts, f"fitted to subjects {', '.join(map(str, train))}, scored on subjects "
+                   f"{', '.join(map(str, test))}", key="subjects")
 
 
 def compare(responses, model, candidates: Sequence[str] = CANDIDATES, *, conditions: Sequence[str] | None = None,
@@ -187,3 +212,23 @@ def format_selection(rows: list[dict], *, synthetic: bool = False, no_heldout: s
     if unconverged:
         lines.append("a CORA fit or MAP search did not converge (read as unconverged): " + ", ".join(unconverged))
     return "\n".join(lines)
+
+
+#: The columns of selection.csv: (row key of :func:`compare`, column name).
+SELECTION_COLUMNS = (("structure", "structure"), ("free", "free_quantities"), ("parameters", "parameters"),
+           ("samples", "samples"), ("cora", "cora"), ("iso18571", "iso18571"), ("log_likelihood", "log_likelihood"),
+           ("aic", "aic"), ("bic", "bic"), ("delta_aic", "delta_aic"), ("delta_bic", "delta_bic"),
+           ("heldout_cora", "heldout_cora"), ("heldout_iso18571", "heldout_iso18571"),
+           ("heldout_nlpd", "heldout_nlpd_nats_per_sample"))
+
+
+def write_selection_csv(path, rows, synthetic, label="scored on SYNTHETIC virtual volunteers (jaxelbow synth), not "
+                        "measured data"):
+    """selection.csv: a row per candidate of :func:`compare` (columns :data:`SELECTION_COLUMNS`; an empty
+    cell where a candidate has no held-out score), atomically; ``label`` heads synthetic data."""
+
+    def cell(v):
+        return "" if v is None else v if isinstance(v, (str, int)) else f"{v:.6g}"
+
+    write_csv(path, [c for _, c in SELECTION_COLUMNS], [[cell(r[k]) for k, _ in SELECTION_COLUMNS] for r in rows],
+              comments=[label] if synthetic else [])

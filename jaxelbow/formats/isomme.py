@@ -38,7 +38,7 @@ import numpy as np
 from .._io import read_csv_table, umask
 from ..errors import InputError
 from ..models.body.controller import BODY_CONDITIONS
-from ..testdata import TestTraces
+from ..testdata import TestTraces, mean_of_tests
 from .cfc import cfc_filter
 from .dataset import CONDITIONS, ResponseSet, trial_key
 
@@ -438,22 +438,10 @@ def traces_from_isomme(folder, channels: Sequence[str], *, mapping=None, codes: 
     for cond, runs in by_cond.items():
         traces[cond] = {}
         for name in channels:
-            if len(runs) == 1:
-                traces[cond][name] = runs[0][2][name]
-                continue
-            t_ref = runs[0][2][name][0]
-            lo = max(float(r[2][name][0][0]) for r in runs)
-            hi = min(float(r[2][name][0][-1]) for r in runs)
-            t = t_ref[(t_ref >= lo - 1e-12) & (t_ref <= hi + 1e-12)]
-            if t.size < 2:
-                raise InputError(f"{folder}: the tests of {cond} share no time range for {name}")
-            curves: dict = {}
-            for subject, _, got in runs:
-                curves.setdefault(subject, []).append(np.interp(t, *got[name]))
-            per_subject = np.stack([np.mean(v, axis=0) for v in curves.values()])
-            spread = per_subject if per_subject.shape[0] > 1 else np.stack(next(iter(curves.values())))
-            traces[cond][name] = (t, per_subject.mean(axis=0))
-            sds.setdefault(cond, {})[name] = spread.std(axis=0, ddof=1)
+            t, mean, sd = mean_of_tests(trials[cond][name], where=f"{folder}: {cond} {name}")
+            traces[cond][name] = (t, mean)
+            if sd is not None:
+                sds.setdefault(cond, {})[name] = sd
     return TestTraces(traces, sds, trials)
 
 

@@ -19,7 +19,7 @@ from ..errors import InputError
 from ..metrics import Corridor
 from ..models.elbow.presets import CONDITION_LABELS, CONDITIONS
 
-__all__ = ["plot_trials", "plot_corridors", "plot_simulation_vs_test"]
+__all__ = ["plot_trajectory", "plot_trials", "plot_corridors", "plot_simulation_vs_test"]
 
 _X_LABEL = "time after cut [ms]"
 _Y_LABEL = "hand vertical displacement [mm]"
@@ -176,3 +176,27 @@ def plot_simulation_vs_test(path, simulations: Mapping, corridors: Mapping, cora
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=4, fontsize=9)
     _finish(fig, axes, path)
     return fig
+
+
+def plot_trajectory(path, traj, title: str) -> None:
+    """One simulated trajectory (``jaxelbow simulate --plot``, the elbow jerk test on the body): the hand's
+    vertical displacement and the active and passive torques over time."""
+    import matplotlib  # deferred: matplotlib, figures only
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
+
+    t_ms = np.asarray(traj.time) * 1e3
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, constrained_layout=True)
+    a1.plot(t_ms, np.asarray(traj.hand_y) * 1e3, color="C0")
+    a1.set_ylabel("hand vertical displacement [mm]")
+    a1.axhline(0, color="0.7", lw=0.8)
+    a1.set_title(title)
+    a2.plot(t_ms, np.asarray(traj.active_torque), label="active torque τ_a")
+    a2.plot(t_ms, np.asarray(traj.passive_torque), label="passive torque τ_p")
+    a2.set_xlabel("time [ms]")
+    a2.set_ylabel("torque [N·m]")
+    a2.legend()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format=str(path).rsplit(".", 1)[-1] if "." in str(path) else "png")
+    plt.close(fig)

@@ -22,6 +22,7 @@ Predicted corridors: mean ± 1 and ± 2 SD over the f(A) population, per time sa
 from __future__ import annotations
 
 import csv
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +35,7 @@ from ..model import get_model
 from ..models.elbow.presets import CONDITION_LABELS
 from ..reference import score
 
-__all__ = ["PopulationOptions", "first_order_shares", "run_population", "plot_population", "plot_body_population",
+__all__ = ["write_population_summary", "PopulationOptions", "first_order_shares", "run_population", "plot_population", "plot_body_population",
            "write_body_corridors"]
 
 
@@ -305,3 +306,14 @@ def write_body_corridors(path, results: dict) -> None:
                           ("mean", "sd", "inner_lower", "inner_upper", "outer_lower", "outer_upper")]
                 for i, ti in enumerate(np.asarray(p.time)):
                     w.writerow([cond, ch, unit, f"{ti:.6f}", *(f"{c[i]:.4f}" for c in curves), n])
+
+
+def write_population_summary(out, res, per_condition: dict, **top) -> None:
+    """``population_summary.json`` (atomically): ``top`` keys, the distribution, per condition the
+    variance shares (plus ``per_condition``'s entries), and the estimator."""
+    summary = {**top, "distribution": res["distribution"],
+               "conditions": {c: {"shares": e["shares"], **per_condition.get(c, {})} for c, e in res["conditions"].items()},
+               "estimator": "first-order Sobol indices of the groups (anthropometry, control) by pick-freeze, "
+                            "3 N simulations per condition (jaxelbow.sweep.population docstring)"}
+    with atomic_write(out / "population_summary.json") as fh:
+        json.dump(summary, fh, indent=1)

@@ -17,7 +17,6 @@ from pathlib import Path
 
 from ...errors import InputError
 from ... import precision
-from ...model import display_unit
 
 ORDER = 80
 
@@ -62,8 +61,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
-
-
 def _register_fit(sub) -> None:
     from ._common import add_posterior_args
 
@@ -104,19 +101,24 @@ def _register_select(sub) -> None:
         description="Model selection for the whole body (docs/body.md#model-selection): fit each candidate structure "
         "(gains: kp_neck, kp_spine; gains+latencies: with latency_neck, latency_spine; gains+latencies+in-space: "
         "with the head- and torso-in-space weights w_head, w_torso; one value per condition) to the test traces and "
-        "tabulate exact CORA, ISO/TS 18571 and the Gaussian log-likelihood with AIC and BIC at the MAP. Body test "
-        "traces hold one trace per condition and channel, so there is no trial to hold out: the table says so and "
-        "has no held-out scores. Without --data the traces are the SYNTHETIC demonstration of `body fit` "
-        "(made by the model with the gains and latencies free). Writes selection.json and selection.csv.")
+        "tabulate exact CORA, ISO/TS 18571 and the Gaussian log-likelihood with AIC and BIC at the MAP. Where the "
+        "traces are formed from the tests of several subjects (a folder of ISO-MME tests, or --subjects N), every "
+        "second subject is held out: each candidate is also fitted to the others and scored on them. One trace per "
+        "condition and channel has nothing to hold out: the table says so and has no held-out scores. Without --data "
+        "the traces are the SYNTHETIC demonstration of `body fit` (made by the model with the gains and latencies "
+        "free). Writes selection.json and selection.csv.")
     _add_body_data_args(f)
     f.add_argument("--candidates", default=BODY_CANDIDATES, help=f"comma-separated structures (default {BODY_CANDIDATES})")
+    f.add_argument("--subjects", type=int, default=1, metavar="N",
+                   help="the synthetic demonstration's number of virtual occupants (default 1; N >= 2: each its own "
+                   "draw of the gains and latencies, and every second occupant is held out); not with --data")
     f.add_argument("--out", metavar="DIR", help="output folder (default body_selection): selection.json, selection.csv, "
                    "and for synthetic data the traces used (synthetic_traces.csv)")
-    f.set_defaults(func=run_select, subjects=1)  # one virtual occupant in its demonstration
+    f.set_defaults(func=run_select)
 
 
-NO_HELDOUT = ("the body's selection holds nothing out: one trace per condition and channel has no second trial "
-              "(and a split of several occupants' tests is not built)")
+NO_HELDOUT = ("the body's selection holds nothing out: one trace per condition and channel has no second trial or "
+              "subject (the tests of several subjects, or --subjects N in the demonstration, have)")
 
 
 def run_select(args) -> int:
@@ -135,44 +137,52 @@ def run_select(args) -> int:
         raise InputError(f"--candidates {args.candidates!r} names a structure twice")
     for name in candidates:  # an unknown name: one line listing the valid ones, before any work
         make_structure(BODY, name)
+    _check_subjects(args)
     subject, protocol, traces, truth, source, reader = _body_traces(args, conditions, channels, sc)
     from ...models.body.data import write_body_traces
     from ...synth.body import SYNTHETIC_TRUTH
     from ...fit.report import file_sha256, provenance, write_json
-    from ...fit.selection import compare_references, format_selection
+    from ...fit.selection import compare_references, format_selection, heldout_by_subject
     from ...reference import references_from_traces as trace_references
     from ...fit.uncertainty import samples_from_traces
-    from .select import write_selection_csv
+    from ...fit.selection import write_selection_csv
 
     print(f"comparing {', '.join(candidates)} for {', '.join(conditions)} on {', '.join(channels)}; data: "
           + ("SYNTHETIC " if truth else "") + source, file=sys.stderr)
     refs = trace_references(traces, conditions=conditions, channels=channels, protocol=protocol, weights=weights,
                             source=source)
     samples = samples_from_traces(traces, refs, source=source)
+    held = heldout_by_subject(traces, conditions=conditions, channels=channels, protocol=protocol, weights=weights,
+                              source=source)
+    no_heldout = None if held is not None else NO_HELDOUT
 
     def report(name, stage):
         print(f"  fitting {name}: {stage}", file=sys.stderr)
 
     rows = compare_references(refs, samples, BODY, candidates, subject=subject, protocol=protocol, starts=args.starts,
                    max_steps=args.steps, seed=args.seed, learning_rate=args.learning_rate,
-                   progress=not args.no_progress and sys.stderr.isatty(), report=report)
+                   progress=not args.no_progress and sys.stderr.isatty(), report=report, heldout=held)
     label = "scored on SYNTHETIC traces made by the body model itself, not measured data" if truth else None
     data = {"source": str((out_dir / "synthetic_traces.csv").resolve()) if truth else str(Path(args.data).resolve()),
             "description": source, "synthetic": truth is not None, "conditions": conditions, "channels": channels,
-            "n_traces": len(conditions) * len(channels), "subjects": [0], "reader": reader}
+            "n_traces": len(conditions) * len(channels), "subjects": getattr(traces, "subjects", lambda: [])() or [0],
+            "reader": reader}
     if truth is not None:
         write_body_traces(out_dir / "synthetic_traces.csv", traces,
-                          comment="SYNTHETIC: made by jaxelbow's body model (not people): " + json.dumps(SYNTHETIC_TRUTH))
+                          comment="SYNTHETIC: made by jaxelbow's body model (not people): " + json.dumps(SYNTHETIC_TRUTH)
+                          + (f"; the mean of {args.subjects} virtual occupants around these values" if args.subjects > 1
+                             else ""))
         data["truth"] = dict(SYNTHETIC_TRUTH)
     data["sha256"] = file_sha256(data["source"])
-    payload = {"schema_version": 2, "model": "body", "candidates": rows, "heldout": None, "no_heldout": NO_HELDOUT,
+    payload = {"schema_version": 2, "model": "body", "candidates": rows,
+               "heldout": None if held is None else held.what, "no_heldout": no_heldout,
                "data": data, **BODY.fit_record(subject, protocol),
                "settings": {"starts": args.starts, "steps": args.steps, "seed": args.seed,
                             "learning_rate": args.learning_rate, "weights": weights},
                "provenance": provenance(getattr(args, "argv", None)), "run_time_s": time.perf_counter() - t0}
     write_json(out_dir / "selection.json", payload)
     write_selection_csv(out_dir / "selection.csv", rows, truth is not None, label=label or "")
-    print(format_selection(rows, synthetic=truth is not None, no_heldout=NO_HELDOUT,
+    print(format_selection(rows, synthetic=truth is not None, no_heldout=no_heldout,
                            synthetic_label=label or ""))
     if truth is not None:
         print(f"the SYNTHETIC traces were made with {', '.join(f'{k} = {v:g}' for k, v in SYNTHETIC_TRUTH.items())} "
@@ -180,6 +190,14 @@ def run_select(args) -> int:
     print()
     print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out_dir / 'selection.json'} and {out_dir / 'selection.csv'}")
     return 0
+
+
+def _check_subjects(args) -> None:
+    """--subjects: the synthetic demonstration's number of occupants, >= 1 and not with --data."""
+    if args.subjects < 1:
+        raise InputError(f"--subjects {args.subjects!r} must be >= 1")
+    if args.subjects > 1 and args.data is not None:
+        raise InputError(f"--subjects {args.subjects} sets the synthetic demonstration's occupants; --data brings its own")
 
 
 def _add_body_data_args(f) -> None:
@@ -351,10 +369,7 @@ def run_fit(args) -> int:
     nothing = (f"--bootstrap {args.bootstrap}: a subject bootstrap resamples subjects, and these test traces hold one "
                "trace per condition and channel (one subject): there is nothing to resample (a folder of ISO-MME tests "
                "of several subjects has them)")
-    if args.subjects < 1:
-        raise InputError(f"--subjects {args.subjects!r} must be >= 1")
-    if args.subjects > 1 and args.data is not None:
-        raise InputError(f"--subjects {args.subjects} sets the synthetic demonstration's occupants; --data brings its own")
+    _check_subjects(args)
     if args.bootstrap and args.data is None and args.subjects < 2:  # before any work
         raise InputError(nothing.replace("these test traces hold", "the demonstration holds") + "; or --subjects N")
     subject, protocol, traces, truth, source, reader = _body_traces(args, conditions, channels, sc)
@@ -413,7 +428,8 @@ def run_fit(args) -> int:
     for w in payload["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
     # outputs last, the figure first and fit.json at the end: a failure leaves no result that looks complete
-    _plot_fit(out_dir / "fit.png", result, refs, subject, protocol, channels, truth is not None)
+    from ...report.fit_figure import plot_trace_fit
+    plot_trace_fit(out_dir / "fit.png", result, refs, channels, subject=subject, protocol=protocol, synthetic=truth is not None)
     if truth is not None:
         write_body_traces(out_dir / "synthetic_traces.csv", traces,
                           comment="SYNTHETIC: made by jaxelbow's body model (not people): " + json.dumps(SYNTHETIC_TRUTH)
@@ -445,45 +461,6 @@ def run_fit(args) -> int:
     print(f"{result.steps} steps ({result.stopped}), {payload['run_time_s']:.1f} s; wrote {out_dir / 'fit.json'}, "
           f"{out_dir / 'fit.png'}")
     return 0
-
-
-def _plot_fit(path, result, refs, subject, protocol, channels, synthetic) -> None:
-    import jax.numpy as jnp
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from ..._io import atomic_path
-    from ...models.body.controller import BodyParams
-    from ...models.body.model import BODY
-
-    conds = list(refs)
-    P = BodyParams(*(jnp.asarray([float(getattr(result.params[c], f)) for c in conds]) for f in BodyParams._fields))
-    with precision.batch():
-        y = {k: np.asarray(v) for k, v in BODY.simulate_channels(P, subject, protocol).items()}
-    t = np.asarray(protocol.times()) * 1e3
-    fig, axes = plt.subplots(len(conds), len(channels), figsize=(4.2 * len(channels), 3.2 * len(conds)),
-                             squeeze=False, constrained_layout=True)
-    for i, c in enumerate(conds):
-        ref = refs[c]
-        for j, ch in enumerate(channels):
-            ax = axes[i, j]
-            scale, unit = display_unit(BODY.channel_units[ch])
-            ax.plot(ref.time * 1e3, ref.channel(ch).mean * scale, "k.", ms=3,
-                    label="test (SYNTHETIC)" if synthetic else "test")
-            ax.plot(t, y[ch][i] * scale, "C0", label="fitted model")
-            ax.set_title(f"{c}: {ch}")
-            ax.set_xlabel("time [ms]")
-            ax.set_ylabel(f"{ch} [{unit}]")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=7)
-    fig.suptitle("jaxelbow body fit" + (" on SYNTHETIC data made by the model (not people)" if synthetic else ""))
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-
 
 
 def run(args: argparse.Namespace) -> int:
@@ -524,7 +501,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"the simulation went non-finite ({condition}, {label}); nothing written")
     res = summarize(out)
     if args.out:
-        _write_csv(args.out, out)
+        from ...models.body.export import write_scenario_csv
+        write_scenario_csv(args.out, out)
     if iso_dir is not None:
         from ...formats.isomme import body_channels, write_test
 
@@ -591,9 +569,10 @@ def _run_jerk(args, subject) -> int:
     if not all(np.isfinite(v) for v in res.values()):
         raise InputError(f"the simulation went non-finite ({condition}, elbow-jerk); nothing written")
     if args.out:
-        _write_jerk_csv(args.out, out)
+        from ...models.body.jerk import write_jerk_csv
+        write_jerk_csv(args.out, out)
     if args.plot:
-        from .simulate import plot_trajectory  # the same figure as jaxelbow simulate --plot
+        from ...report.figures import plot_trajectory  # the same figure as jaxelbow simulate --plot
 
         plot_trajectory(args.plot, out, f"elbow jerk test on the whole body, {condition}{' (passive)' if args.passive else ''}")
     if args.json:
@@ -607,45 +586,6 @@ def _run_jerk(args, subject) -> int:
         if path:
             print(f"  {what}: {path}")
     return 0
-
-
-def _write_jerk_csv(path, out) -> None:
-    import numpy as np
-
-    from ..._io import atomic_write
-
-    cols = {"time_ms": out.time * 1e3, "hand_y_mm": out.hand_y * 1e3, "angle_deg": np.degrees(out.angle),
-            "active_torque_n_m": out.active_torque, "passive_torque_n_m": out.passive_torque}
-    with atomic_write(path, newline="") as fh:
-        fh.write("# jaxelbow body simulate --scenario elbow-jerk: grip point vertical displacement (up positive), "
-                 "elbow angle from the horizontal forearm (flexion positive), torques incl. the holding torque\n")
-        fh.write(",".join(cols) + "\n")
-        np.savetxt(fh, np.column_stack(list(cols.values())), delimiter=",", fmt="%.10g")
-
-
-def _write_csv(path, out) -> None:
-    import csv
-
-    import numpy as np
-
-    from ..._io import atomic_write
-    from ...models.body.rollout import CHANNEL_SITES
-
-    pts = np.asarray(out.points) * 1e3
-    cols = {"time_ms": np.asarray(out.time) * 1e3}
-    for i, region in enumerate(CHANNEL_SITES):
-        for j, axis in enumerate("xyz"):
-            cols[f"{region}_{axis}_mm"] = pts[:, i, j]
-    cols["head_pitch_deg"] = -np.degrees(np.asarray(out.head_angle)[:, 1])
-    cols["torso_pitch_deg"] = -np.degrees(np.asarray(out.torso_angle)[:, 1])
-    cols["belt_force_n"] = np.asarray(out.belt_force)
-    with atomic_write(path, newline="") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(["# jaxelbow body simulate: SAE J211 vehicle frame (x forward, y right, z down); "
-                    "displacements relative to the vehicle and the record's start; pitch: forward flexion positive"])
-        w.writerow(list(cols))
-        for row in zip(*cols.values()):
-            w.writerow([f"{v:.6g}" for v in row])
 
 
 def vehicle_scenario(name: str, duration_s: float | None = None, settle_s: float | None = None):

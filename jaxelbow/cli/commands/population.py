@@ -169,7 +169,8 @@ def run(args: argparse.Namespace) -> int:
 
     write_corridors(out / "predicted_corridors.csv", {c: (e["predicted"], opts.n_subjects)
                                                       for c, e in res["conditions"].items()})
-    _write_summary(out, res, {c: {"cora_vs_test": e.get("cora_vs_test")} for c, e in res["conditions"].items()})
+    from ...sweep.population import write_population_summary
+    write_population_summary(out, res, {c: {"cora_vs_test": e.get("cora_vs_test")} for c, e in res["conditions"].items()})
     from ...formats.dataset import is_synthetic
 
     synthetic = corridors is not None and is_synthetic(args.reference)
@@ -233,7 +234,8 @@ def _run_fit(args, out) -> int:
               + (" (SYNTHETIC virtual volunteers)" if synthetic else ""), file=sys.stderr)
         pooled = fit(targets, structure, starts=args.starts, seed=args.seed, progress=progress)
         h = hierarchical_fit(pooled, responses, targets, level=float(args.level), progress=progress)
-        predicted = _predicted_population(h, pooled, args.seed)
+        from ...fit.hierarchical import predicted_population
+        predicted = predicted_population(h, pooled, args.seed)
     for w in h.warnings:
         print(f"warning: {w}", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
@@ -242,7 +244,8 @@ def _run_fit(args, out) -> int:
                "pooled_fit": {k: float(v) for k, v in pooled.values.items()}, **h.to_dict(),
                "provenance": provenance(getattr(args, "argv", None))}
     write_json(out / "population_fit.json", payload)
-    _write_subjects_csv(out / "population_fit_subjects.csv", h,
+    from ...fit.hierarchical import write_subjects_csv
+    write_subjects_csv(out / "population_fit_subjects.csv", h,
                         ["SYNTHETIC data (jaxelbow synth virtual volunteers), not measured."] if synthetic else ())
     from ...sweep.population import plot_population
 
@@ -250,7 +253,8 @@ def _run_fit(args, out) -> int:
     title = f"Fitted population: 200 virtual subjects drawn from the population fit to {len(h.subjects)} subjects"
     plot_population(out / "fig3_population_fit.png", {"conditions": predicted, "title": title}, test,
                     reference_label="synthetic virtual volunteers" if synthetic else None)
-    print(_fit_table(h, synthetic))
+    from ...fit.hierarchical import format_population_table
+    print(format_population_table(h, synthetic))
     print(f"wrote {out}/population_fit.json, population_fit_subjects.csv, fig3_population_fit.png")
     return 0
 
@@ -260,7 +264,6 @@ def _run_body_fit(args, out) -> int:
     tests of several occupants (--reference: a folder of ISO-MME tests with --subjects-file), or the
     SYNTHETIC demonstration: --n-subjects virtual occupants (default 5) of drawn stature, mass and
     sex, each with its own gains and latencies around the body fit's generating values."""
-    import json
     import sys
     import time
 
@@ -362,146 +365,21 @@ def _run_body_fit(args, out) -> int:
                **h.to_dict(), "truth": truth, "provenance": provenance(getattr(args, "argv", None)),
                "run_time_s": time.perf_counter() - t0}
     write_json(out / "population_fit.json", json.loads(json.dumps(payload, default=str)))
-    _write_subjects_csv(out / "population_fit_subjects.csv", h,
+    from ...fit.hierarchical import write_subjects_csv
+    write_subjects_csv(out / "population_fit_subjects.csv", h,
                         ["SYNTHETIC data made by the body model (not people); generating: the value that made them"]
                         if truth else (), generating={} if truth is None else truth["subjects"])
-    _plot_body_population_fit(out / "body_population_fit.png", res, traces, subjects, protocol, channels, conditions[0],
+    from ...report.fit_figure import plot_population_trace_fit
+    plot_population_trace_fit(out / "body_population_fit.png", res, traces, subjects, protocol, channels, conditions[0],
                               truth is not None)
-    print(_fit_table(h, truth is not None, truth=truth))
+    from ...fit.hierarchical import format_population_table
+    print(format_population_table(h, truth is not None, truth=truth))
     print("occupants (stature, mass, sex): " + "; ".join(
         f"{s} {float(subjects[s].height_m):.2f} m {float(subjects[s].body_mass_kg):.0f} kg "
         f"{'female' if float(subjects[s].female) >= 0.5 else 'male'}" for s in h.subjects))
     print(f"{time.perf_counter() - t0:.0f} s wall; wrote {out}/population_fit.json, population_fit_subjects.csv, "
           "body_population_fit.png")
     return 0
-
-
-def _plot_body_population_fit(path, res, traces, subjects, protocol, channels, condition, synthetic) -> None:
-    """Each occupant's tests and the response of its own fitted values, and the population medians'
-    response on the reference occupant (jaxelbow.models.body.figures.plot_population_fit), for ``condition``."""
-    import numpy as np
-
-    from ...models.body.figures import plot_population_fit
-    from ...models.body.model import BODY
-
-    h, st = res.population, res.pooled.structure
-    j = list(st.conditions).index(condition)
-    fixed = {k: v for k, v in res.pooled.values.items() if k not in st.free}
-
-    def response(values, subject):
-        with precision.batch():
-            y = BODY.simulate_channels(st.params(dict(fixed, **values)), subject, protocol)
-        return {ch: np.asarray(y[ch])[j] for ch in channels}
-
-    # each occupant's first test of ``condition`` (an occupant without one there is left out of the figure)
-    tests = {}
-    for s in h.subjects:
-        first = {ch: next(((tt, yy) for s_, _, tt, yy in traces.trials.get(condition, {}).get(ch, []) if s_ == s), None)
-                 for ch in channels}
-        if all(v is not None for v in first.values()):
-            tests[s] = first
-    fitted = {s: response(h.subject_values[s], subjects[s]) for s in tests}
-    median = response(h.mean, BODY.default_subject)
-    plot_population_fit(path, BODY.output_times(protocol), tests, fitted, median, channels,
-                        f"population fit, {condition}: {len(tests)}"
-                        + ("" if len(tests) == len(h.subjects) else f" of {len(h.subjects)}") + " occupants"
-                        + (" (SYNTHETIC, made by the model: not people)" if synthetic else ""),
-                        units=BODY.channel_units)
-
-
-def _write_subjects_csv(path, h, comments, generating=None) -> None:
-    """population_fit_subjects.csv: per subject and quantity the hierarchical and the independent
-    estimates with their intervals (and, where ``generating`` = {subject: {quantity: value}} is
-    given, a ``generating`` column: empty for data that were not generated)."""
-    from ..._io import write_csv
-
-    rows = []
-    for s in h.subjects:
-        for k in h.names:
-            lo, hi = h.subject_intervals[s][k]
-            ilo, ihi = h.independent_intervals[s][k]
-            row = [s, k, f"{h.subject_values[s][k]:.6g}", f"{lo:.6g}", f"{hi:.6g}",
-                   f"{h.independent_values[s][k]:.6g}", f"{ilo:.6g}", f"{ihi:.6g}"]
-            if generating is not None:
-                row.append(f"{generating[s][k]:.6g}" if s in generating else "")
-            rows.append(row + [h.units[k]])
-    write_csv(path, ["subject", "quantity", "hierarchical", "hierarchical_lo", "hierarchical_hi", "independent",
-                     "independent_lo", "independent_hi"] + (["generating"] if generating is not None else []) + ["unit"],
-              rows, comments=comments)
-
-
-def _predicted_population(h, pooled, seed, n: int = 200) -> dict:
-    """Corridors of ``n`` virtual subjects drawn from the fitted population (u ~ N(mu, tau^2), the
-    data subjects' anthropometry in turn): {condition: {"predicted": Corridor}}."""
-    import jax.numpy as jnp
-
-    from ...formats.dataset import ResponseSet, condition_corridors
-    from ...models.elbow.anthropometry import Subject, load_subjects
-    from ...models.elbow.model import ELBOW
-    from ...fit.transforms import to_bounded
-
-    rng = np.random.default_rng(seed)
-    st = pooled.structure
-    u = h.mu_u + h.tau_u * rng.standard_normal((n, len(h.names)))
-    vals = dict(pooled.values)
-    for j, k in enumerate(h.names):
-        vals[k] = to_bounded(jnp.asarray(u[:, j]), *h.bounds[k])
-    subjects = load_subjects()
-    ids = [s for s in h.subjects if s in subjects] or sorted(subjects)
-    subj = Subject(jnp.asarray([float(subjects[ids[i % len(ids)]].height_m) for i in range(n)])[:, None],
-                   jnp.asarray([float(subjects[ids[i % len(ids)]].forearm_hand_kg) for i in range(n)])[:, None])
-    protocol = ELBOW.default_protocol
-    with precision.analysis():
-        y = np.asarray(ELBOW.simulate_channels(st.params(vals), subj, protocol)["hand_y"], float)  # (n, C, T)
-    t = np.arange(y.shape[-1]) * protocol.output_dt
-    traces = {(i + 1, c, 1): (t, y[i, j]) for i in range(n) for j, c in enumerate(st.conditions)}
-    cor = condition_corridors(ResponseSet.from_traces(traces, "<predicted population>"))
-    return {c: {"predicted": cor[c][0], "subtitle": "predicted: u ~ N(mu, tau^2) of the population fit"}
-            for c in st.conditions}
-
-
-def _fit_table(h, synthetic: bool, truth=None) -> str:
-    """The population fit's table; ``truth``: the SYNTHETIC demonstration's generating values (the
-    population's centre, the drawn subjects' median and each subject's), printed beside the fit."""
-    from ...fit.report import _columns
-
-    pct = f"{h.level:.0%}"
-    lines = ([("fitted to SYNTHETIC virtual volunteers (jaxelbow synth), not measured data" if truth is None else
-               "fitted to SYNTHETIC occupants made by the body model, not measured data")] if synthetic else [])
-    lines.append(f"population fit: {len(h.subjects)} subjects, {h.iterations} EM steps"
-                 + ("" if h.converged else " (NOT converged)"))
-    rows = [["quantity", "median", f"{pct} interval", "spread tau (u)", f"{pct} interval", "middle 68 %",
-             "indep. SD (u)", "hier. SD (u)", "unit"]]
-    for k in h.names:
-        lo, hi = h.mean_interval[k]
-        slo, shi = h.spread_interval_u[k]
-        r0, r1 = h.range68[k]
-        rows.append([k, f"{h.mean[k]:.4g}", f"[{lo:.4g}, {hi:.4g}]", f"{h.spread_u[k]:.3g}",
-                     f"[{slo:.3g}, {'open' if shi is None else f'{shi:.3g}'}]",
-                     f"{r0:.4g}-{r1:.4g}", f"{h.independent_spread_u[k]:.3g}", f"{h.hierarchical_spread_u[k]:.3g}",
-                     h.units[k] + ("  (not determined)" if k in h.undetermined else "")])
-    if truth is not None:
-        rows[0].insert(3, "generating median")
-        for r, k in zip(rows[1:], h.names):
-            r.insert(3, f"{truth['median'][k]:.4g}")
-    lines += _columns(rows, "lrrrrrrr" + ("r" if truth is not None else "") + "l")
-    lines.append("  u: the fit's unconstrained coordinate (logit of the position within the bounds, in log scale for "
-                 "positive lower bounds); indep./hier. SD: spread over subjects of the independent and the "
-                 "hierarchical per-subject estimates (shrinkage where hier. < indep.)")
-    lines.append("")
-    rows = [["subject", *h.names]]
-    for s in h.subjects:
-        rows.append([str(s), *(f"{h.subject_values[s][k]:.4g}" for k in h.names)])
-        rows.append(["  indep.", *(f"{h.independent_values[s][k]:.4g}" for k in h.names)])
-        if truth is not None:
-            rows.append(["  generating", *(f"{truth['subjects'][s][k]:.4g}" for k in h.names)])
-    lines += _columns(rows, "l" + "r" * len(h.names))
-    if truth is not None:
-        inside = [k for k in h.names if h.mean_interval[k][0] <= truth["median"][k] <= h.mean_interval[k][1]]
-        lines.append(f"generating median over the {len(h.subjects)} occupants inside the population median's interval: "
-                     f"{len(inside)} of {len(h.names)}" + ("" if len(inside) == len(h.names) else " (outside: " + ", ".join(
-                         k for k in h.names if k not in inside) + ")"))
-    return "\n".join(lines)
 
 
 def _run_body(args, out) -> int:
@@ -534,7 +412,8 @@ def _run_body(args, out) -> int:
     note = ("model predictions of a sampled population; no test data are involved" if refs is None else
             f"model predictions of a sampled population; cora_vs_test: exact CORA of the predicted mean against the "
             f"test traces of {args.reference} (channels equally weighted)")
-    _write_summary(out, res, per, model="body", scenario=sc.name, occupant=args.occupant, duration_s=sc.duration_s,
+    from ...sweep.population import write_population_summary
+    write_population_summary(out, res, per, model="body", scenario=sc.name, occupant=args.occupant, duration_s=sc.duration_s,
                    settle_s=sc.settle_s, note=note, reference=None if refs is None else str(args.reference))
     plot_body_population(out / "body_population.png", res, scenario=f"{sc.name}, {args.occupant}", references=refs)
     d = res["distribution"]
@@ -574,14 +453,3 @@ def _body_references(path, conditions, protocol) -> dict:
     return refs
 
 
-def _write_summary(out, res, per_condition: dict, **top) -> None:
-    """``population_summary.json`` (atomically): ``top`` keys, the distribution, per condition the
-    variance shares (plus ``per_condition``'s entries), and the estimator."""
-    from ..._io import atomic_write
-
-    summary = {**top, "distribution": res["distribution"],
-               "conditions": {c: {"shares": e["shares"], **per_condition.get(c, {})} for c, e in res["conditions"].items()},
-               "estimator": "first-order Sobol indices of the groups (anthropometry, control) by pick-freeze, "
-                            "3 N simulations per condition (jaxelbow.sweep.population docstring)"}
-    with atomic_write(out / "population_summary.json") as fh:
-        json.dump(summary, fh, indent=1)

@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from ...formats.dataset import is_synthetic
     from ...models.elbow.model import ELBOW
     from ...fit.report import file_sha256, provenance, write_json
-    from ...fit.selection import compare, format_selection
+    from ...fit.selection import compare, format_selection, write_selection_csv
     from ...structure import make_structure
     from ...resources import default_dataset
 
@@ -98,20 +98,3 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-COLUMNS = (("structure", "structure"), ("free", "free_quantities"), ("parameters", "parameters"),
-           ("samples", "samples"), ("cora", "cora"), ("iso18571", "iso18571"), ("log_likelihood", "log_likelihood"),
-           ("aic", "aic"), ("bic", "bic"), ("delta_aic", "delta_aic"), ("delta_bic", "delta_bic"),
-           ("heldout_cora", "heldout_cora"), ("heldout_iso18571", "heldout_iso18571"),
-           ("heldout_nlpd", "heldout_nlpd_nats_per_sample"))
-
-
-def write_selection_csv(path, rows, synthetic, label="scored on SYNTHETIC virtual volunteers (jaxelbow synth), not "
-                        "measured data"):
-    """selection.csv: a row per candidate (an empty cell where a candidate has no held-out score)."""
-    from ..._io import write_csv
-
-    def cell(v):
-        return "" if v is None else v if isinstance(v, (str, int)) else f"{v:.6g}"
-
-    write_csv(path, [c for _, c in COLUMNS], [[cell(r[k]) for k, _ in COLUMNS] for r in rows],
-              comments=[label] if synthetic else [])

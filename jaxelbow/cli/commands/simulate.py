@@ -13,16 +13,6 @@ from ... import precision
 
 ORDER = 10
 
-#: CSV columns written by ``simulate`` (and read by ``score``): name -> (Trajectory field, scale).
-CSV_COLUMNS = {
-    "time_s": ("time", 1.0),
-    "angle_rad": ("angle", 1.0),
-    "angular_velocity_rad_per_s": ("angular_velocity", 1.0),
-    "hand_y_mm": ("hand_y", 1e3),
-    "active_torque_N_m": ("active_torque", 1.0),
-    "passive_torque_N_m": ("passive_torque", 1.0),
-}
-
 
 def register(sub) -> None:
     from ...models.elbow.presets import CONDITIONS
@@ -51,42 +41,6 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help='print {"peak_mm", "peak_time_ms", "final_mm"} as JSON '
                    "(peak_time_ms rounded to the output grid)")
     p.set_defaults(func=run)
-
-
-def write_trajectory_csv(path, traj) -> None:
-    import numpy as np
-
-    from ..._io import atomic_write
-
-    cols = [np.asarray(getattr(traj, field), dtype=float) * scale for field, scale in CSV_COLUMNS.values()]
-    with atomic_write(path, newline="") as fh:
-        fh.write(",".join(CSV_COLUMNS) + "\n")
-        np.savetxt(fh, np.column_stack(cols), delimiter=",", fmt="%.10g")
-
-
-def plot_trajectory(path, traj, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from ..._io import atomic_path
-
-    t_ms = np.asarray(traj.time) * 1e3
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, constrained_layout=True)
-    a1.plot(t_ms, np.asarray(traj.hand_y) * 1e3, color="C0")
-    a1.set_ylabel("hand vertical displacement [mm]")
-    a1.axhline(0, color="0.7", lw=0.8)
-    a1.set_title(title)
-    a2.plot(t_ms, np.asarray(traj.active_torque), label="active torque τ_a")
-    a2.plot(t_ms, np.asarray(traj.passive_torque), label="passive torque τ_p")
-    a2.set_xlabel("time [ms]")
-    a2.set_ylabel("torque [N·m]")
-    a2.legend()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format=str(path).rsplit(".", 1)[-1] if "." in str(path) else "png")
-    plt.close(fig)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -120,8 +74,10 @@ def _run(args: argparse.Namespace) -> int:
     if not all(map(lambda v: v == v and abs(v) != float("inf"), result.values())):
         raise InputError(f"the simulation diverged (non-finite response) for parameters {params}")
     if args.out:
+        from ...models.elbow.export import write_trajectory_csv
         write_trajectory_csv(args.out, traj)
     if args.plot:
+        from ...report.figures import plot_trajectory
         plot_trajectory(args.plot, traj, f"{CONDITION_LABELS[args.condition]}: simulated")
     if iso_dir is not None:
         from ...formats.isomme import elbow_channels, write_test

@@ -19,15 +19,19 @@ coordinate-system ids are ``*PARAMETER`` references the user sets (``jpNNa``, ``
 
 from __future__ import annotations
 
+import csv
+
 import numpy as np
 
+from ..._io import atomic_write
 from ...formats.lsdyna import (CONVERSIONS, conversion_comments, damping_curve, define_curve, joint_stiffness_generalized,
                       parameter, wrap_comments)
 from .controller import GROUPS
 from .passive import JOINTS, load_passive, passive_moment
+from .rollout import CHANNEL_SITES
 from ... import precision
 
-__all__ = ["lsdyna_fragment", "GROUP_CODES"]
+__all__ = ["write_scenario_csv", "lsdyna_fragment", "GROUP_CODES"]
 
 #: group -> the two letters in its *PARAMETER names (jkpNK: kp of the neck)
 GROUP_CODES = {"neck": "nk", "spine": "sp", "shoulders": "sh", "elbows": "el", "hips": "hp", "knees": "kn",
@@ -109,3 +113,23 @@ def lsdyna_fragment(params, *, label: str = "", lcid0: int = 9100, jsid0: int = 
                                              f"&jc{n:02d}b", lcid=tuple(lc), dlcid=tuple(dl))
     lines.append("*END")
     return "\n".join(wrap_comments(lines)) + "\n"
+
+
+def write_scenario_csv(path, out) -> None:
+    """A vehicle scenario's outputs (:func:`jaxelbow.models.body.rollout.simulate`) as CSV in the SAE J211
+    vehicle frame (mm, deg, N), atomically: ``jaxelbow body simulate --out``."""
+    pts = np.asarray(out.points) * 1e3
+    cols = {"time_ms": np.asarray(out.time) * 1e3}
+    for i, region in enumerate(CHANNEL_SITES):
+        for j, axis in enumerate("xyz"):
+            cols[f"{region}_{axis}_mm"] = pts[:, i, j]
+    cols["head_pitch_deg"] = -np.degrees(np.asarray(out.head_angle)[:, 1])
+    cols["torso_pitch_deg"] = -np.degrees(np.asarray(out.torso_angle)[:, 1])
+    cols["belt_force_n"] = np.asarray(out.belt_force)
+    with atomic_write(path, newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(["# jaxelbow body simulate: SAE J211 vehicle frame (x forward, y right, z down); "
+                    "displacements relative to the vehicle and the record's start; pitch: forward flexion positive"])
+        w.writerow(list(cols))
+        for row in zip(*cols.values()):
+            w.writerow([f"{v:.6g}" for v in row])

@@ -16,11 +16,10 @@ import numpy as np
 
 from ..._io import atomic_path
 from ...errors import InputError
-from ...model import display_unit
 from .anthropometry import SEGMENTS
 from .rollout import STICK_SITES
 
-__all__ = ["plot_body_run", "plot_population_fit", "STICK_CHAINS", "keyframe_times", "stick_views", "MAX_KEYFRAMES"]
+__all__ = ["plot_body_run", "STICK_CHAINS", "keyframe_times", "stick_views", "MAX_KEYFRAMES"]
 
 #: At most this many stick-figure keyframes, spread over the whole record at a round spacing.
 MAX_KEYFRAMES = 10
@@ -168,27 +167,3 @@ def plot_body_run(path, out, title: str, *, literature: bool = False, views=None
     return fig
 
 
-def plot_population_fit(path, t, tests, fitted, median, channels, title: str, *, units) -> None:
-    """The body population fit's figure: per channel (a column) each occupant's (first) test (dots) and
-    the response of its own fitted values (a line of the same colour), and the response of the
-    population medians on the reference occupant (black, dashed). ``tests`` = {occupant: {channel:
-    (time [s], value [SI])}}, ``fitted`` = {occupant: {channel: (n,)}} on ``t`` [s], ``median`` =
-    {channel: (n,)}; ``units``: each channel's SI unit (drawn in mm or deg)."""
-    plt = _plt()
-    fig, axes = plt.subplots(1, len(channels), figsize=(max(4.6 * len(channels), 8.0), 3.9), constrained_layout=True,
-                             squeeze=False)
-    for ax, ch in zip(axes[0], channels):
-        scale, unit = display_unit(units[ch])
-        for i, s in enumerate(sorted(tests)):
-            tt, yy = tests[s][ch]
-            ax.plot(np.asarray(tt) * 1e3, np.asarray(yy) * scale, ".", ms=3, color=f"C{i % 10}")
-            ax.plot(np.asarray(t) * 1e3, np.asarray(fitted[s][ch]) * scale, "-", lw=1.0, color=f"C{i % 10}",
-                    label=f"occupant {s}")
-        ax.plot(np.asarray(t) * 1e3, np.asarray(median[ch]) * scale, "k--", lw=1.6, label="population medians")
-        ax.set_title(ch, fontsize=10)
-        ax.set_xlabel("time after the onset [ms]")
-        ax.set_ylabel(f"{ch} [{unit}]")
-        ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="best")
-    fig.suptitle(title, fontsize=10)
-    _save(fig, path)

@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..._mjx import mjx
+from ..._io import atomic_write
 from ...control import controller, delay_init, delay_lag, delay_length, delay_push, delay_read
 from ...errors import InputError
 from ...loop import SaveAt, run_loop
@@ -46,7 +47,7 @@ from .builder import build_spec
 from .physics import device_model_cached
 from .scenario import Scenario, load_scenario
 
-__all__ = ["JerkOutputs", "JerkPlant", "jerk_plant", "simulate_jerk", "summarize_jerk"]
+__all__ = ["write_jerk_csv", "JerkOutputs", "JerkPlant", "jerk_plant", "simulate_jerk", "summarize_jerk"]
 
 
 class JerkOutputs(NamedTuple):
@@ -234,3 +235,14 @@ def summarize_jerk(out: JerkOutputs) -> dict:
     k = int(np.argmin(y))
     return {"peak_mm": float(y[k] * 1e3), "peak_time_ms": round(float(out.time[k] * 1e3), 6),
             "final_mm": float(y[-1] * 1e3)}
+
+
+def write_jerk_csv(path, out) -> None:
+    """The :class:`JerkOutputs` of the elbow jerk test on the body as CSV (mm, deg, N·m), atomically."""
+    cols = {"time_ms": out.time * 1e3, "hand_y_mm": out.hand_y * 1e3, "angle_deg": np.degrees(out.angle),
+            "active_torque_n_m": out.active_torque, "passive_torque_n_m": out.passive_torque}
+    with atomic_write(path, newline="") as fh:
+        fh.write("# jaxelbow body simulate --scenario elbow-jerk: grip point vertical displacement (up positive), "
+                 "elbow angle from the horizontal forearm (flexion positive), torques incl. the holding torque\n")
+        fh.write(",".join(cols) + "\n")
+        np.savetxt(fh, np.column_stack(list(cols.values())), delimiter=",", fmt="%.10g")

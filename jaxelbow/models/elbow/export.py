@@ -25,6 +25,7 @@ import re
 
 import numpy as np
 
+from ..._io import atomic_write
 from ...errors import InputError
 from ...formats.lsdyna import (
     CONVERSIONS,
@@ -39,7 +40,7 @@ from .anthropometry import AVERAGE_SUBJECT, arm_segments
 from .dynamics import build_plant
 from .protocol import Protocol
 
-__all__ = ["lsdyna_fragment", "mjcf_plant", "LSDYNA_PARAMETERS"]
+__all__ = ["write_trajectory_csv", "TRAJECTORY_CSV_COLUMNS", "lsdyna_fragment", "mjcf_plant", "LSDYNA_PARAMETERS"]
 
 #: *PARAMETER name -> (ElbowParams field or "hold_torque", SI unit, what it is)
 LSDYNA_PARAMETERS = {
@@ -176,3 +177,23 @@ def mjcf_plant(params, *, subject=AVERAGE_SUBJECT, protocol: Protocol = Protocol
 """
     head, sep, rest = xml.partition("\n")
     return head + sep + header + rest if head.startswith("<?xml") else header + xml
+
+
+#: CSV columns of a trajectory (``jaxelbow simulate --out``, read back by ``jaxelbow score``):
+#: name -> (Trajectory field, scale).
+TRAJECTORY_CSV_COLUMNS = {
+    "time_s": ("time", 1.0),
+    "angle_rad": ("angle", 1.0),
+    "angular_velocity_rad_per_s": ("angular_velocity", 1.0),
+    "hand_y_mm": ("hand_y", 1e3),
+    "active_torque_N_m": ("active_torque", 1.0),
+    "passive_torque_N_m": ("passive_torque", 1.0),
+}
+
+
+def write_trajectory_csv(path, traj) -> None:
+    """A :class:`~jaxelbow.models.elbow.rollout.Trajectory` as CSV (:data:`TRAJECTORY_CSV_COLUMNS`), atomically."""
+    cols = [np.asarray(getattr(traj, field), dtype=float) * scale for field, scale in TRAJECTORY_CSV_COLUMNS.values()]
+    with atomic_write(path, newline="") as fh:
+        fh.write(",".join(TRAJECTORY_CSV_COLUMNS) + "\n")
+        np.savetxt(fh, np.column_stack(cols), delimiter=",", fmt="%.10g")
