@@ -24,6 +24,8 @@ CASES = [
     (["body", "fit", "--data", "{tmp}", "--wpd-mapping", "{tmp}/m.csv"], "--wpd-mapping {tmp}/m.csv: no such file"),
     (["synth", "--settings", "{tmp}/nope.json", "--out", "{tmp}/s"], "--settings {tmp}/nope.json: no such file"),
     (["synth", "--out", "/proc/jaxelbow-test"], "--out /proc/jaxelbow-test"),
+    (["corridors", "--data", "{tmp}/nope"], "--data {tmp}/nope: no such file or folder"),
+    (["body", "simulate", "--isomme", "/proc/jaxelbow-test"], "--isomme /proc/jaxelbow-test: cannot write"),
 ]
 
 PROGRAM = """

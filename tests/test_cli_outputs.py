@@ -353,3 +353,11 @@ def test_select_bad_input_is_one_line_before_any_work(work, capsys, args, needle
     assert run(["select", "--out", "sel", *args]) == 2
     one_error_line(capsys, needle)
     assert time.perf_counter() - t0 < 10 and not (work / "sel" / "selection.json").exists()
+
+
+def test_fit_latency_bound_beyond_the_delay_line_is_one_line_in_option_names(work, capsys):
+    """The bound check runs before the progress line, and names the options to change, not Python fields."""
+    assert run(["fit", "--protocol", "max_latency=0.02", "--out", "f", "--no-progress"]) == 2
+    one_error_line(capsys, "lower the bound (on the command line --bound NAME=LO:HI) or raise max_latency "
+                           "(--protocol max_latency=S)")
+    assert not (work / "f" / "fit.json").exists()

@@ -76,6 +76,8 @@ def test_elbow_lsdyna_fragment_parses_and_round_trips(tmp_path, capsys):
                  "--condition", "closed_eye_tensed", "--out", str(out)]) == 0
     text = out.read_text()
     blocks = parse_keywords(text)  # every line fixed format, <= 80 columns
+    # the sign convention fits one comment line (its wrap once left a stray "$ axis ..." line)
+    assert "$ sign: phi > 0 is flexion (hand up); CIDA/CIDB's phi axis is the flexion axis." in text.splitlines()
     kws = [k for k, _ in blocks]
     assert kws == ["*KEYWORD", "*PARAMETER", "*DEFINE_CURVE_TITLE", "*DEFINE_CURVE_TITLE",
                    "*CONSTRAINED_JOINT_STIFFNESS_GENERALIZED", "*END"]

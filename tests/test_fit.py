@@ -233,8 +233,7 @@ def _check_report(text, saved):
 def test_shipped_data_structured_fit_improves_on_its_start_and_reports_sensitivity():
     """The main job, smaller batch, on the shipped SYNTHETIC data: the fit raises the exact CORA above
     that of its starting point (the paper's values) in the mean and loses nowhere by more than 0.02
-    (a joint fit trades between conditions: on the dataset of 2026-12-23 open eyes relaxed goes
-    0.930 -> 0.919 while the mean rises);
+    (a joint fit trades between conditions, so one may lose a little while the mean rises);
     the derivative gain comes out insensitive (as the paper found) next to the proportional gain. (The
     paper's own CORA was scored against its volunteers: not comparable, not tested against.)"""
     from jaxelbow.resources import default_dataset

@@ -123,11 +123,11 @@ def test_generation_is_deterministic_labelled_and_varies():
     assert t1[0]["reflex_gain"] != t1[1]["reflex_gain"]  # per-trial variation
 
 
-def test_shipped_data_is_the_seed_2016_muscle_generation():
+def test_shipped_data_is_the_seed_401_muscle_generation():
     doc = json.loads((VV / synth.SETTINGS_FILE).read_text())
     assert doc["generator"] == "muscle" and doc["settings"]["generator"] == "muscle"
     settings = sm.MuscleSettings.from_json(doc["settings"])
-    assert settings.seed == 2016
+    assert settings.seed == 401
     shipped = read_responses(VV / synth.RESPONSES_FILE)
     vv = sm.generate(settings)
     assert list(vv.responses) == list(shipped)
@@ -142,7 +142,9 @@ def test_shipped_calibration_checks_as_recorded():
     """settings.json's checks: its reference values are the paper's model as simulated now, the
     recorded expectations over the 64 calibration seeds and the 64 held-out seeds meet the stated
     criteria (issue 11 §1: Table 2 means within 0.03, SDs within 0.05, peaks within 20 %), and a seed's
-    table is reproducible (seed 2016, the shipped one, recomputed from the batched generator)."""
+    table is reproducible (seed 401, the shipped one, recomputed from the batched generator), and the
+    shipped draw itself matches Table 2 (issue 29 §1: means and SDs within 0.05, the mean trace's peak
+    within 20 % of the paper's model in depth and time)."""
     doc = json.loads((VV / synth.SETTINGS_FILE).read_text())
     ref = sm.reference_peaks()
     for seeds in ("calibration_seeds", "held_out_seeds"):  # issue 11 §1: both, out of sample too
@@ -161,6 +163,10 @@ def test_shipped_calibration_checks_as_recorded():
     own = synth.intra_subject_cora(read_responses(VV / synth.RESPONSES_FILE))
     for c in CONDITIONS:
         assert one["cora"][c]["mean"] == pytest.approx(own["by_condition"][c]["mean"].total, abs=1e-6)
+        mean, sd = own["by_condition"][c]["mean"].total, own["by_condition"][c]["sd"].total
+        assert abs(mean - PAPER_INTRA_SUBJECT_CORA_MEAN[c]) <= 0.05 and abs(sd - PAPER_TABLE2_SD[c]) <= 0.05, c
+        peak, when = one["peaks"][c]["peak_m"], one["peaks"][c]["time_s"]
+        assert abs(peak / ref[c][0] - 1) <= 0.2 and abs(when / ref[c][1] - 1) <= 0.2, c
 
 
 def test_arms_in_one_batch_are_independent():

@@ -19,7 +19,7 @@ def _section(title: str) -> str:
 def test_quick_start_python_block_runs(tmp_path):
     code = re.search(r"```python\n(.*?)```", _section("Quick start (library)"), re.S).group(1)
     # the gradient against a central difference of the same function (measured: 1.3204e-3 against
-    # 1.3184e-3 m per N m/rad); the exact CORA of the sets spans a range and peaks inside it (0.24-0.82)
+    # 1.3184e-3 m per N m/rad); the exact CORA of the sets spans a range and peaks inside it (0.25-0.77, at K_p 48.7)
     code += (
         "\nassert s.peak_y.shape == (10_000,) and cora.shape == (10_000,)"
         "\npeak = lambda kp: float(je.simulate(p._replace(kp=kp), save='summary').peak_y)"

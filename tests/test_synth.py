@@ -125,7 +125,7 @@ def test_settings_validation_and_round_trip():
 
 def test_command_writes_the_labelled_files(tmp_path, capsys, shipped):
     out = tmp_path / "vv"
-    rc = main(["synth", "--seed", "2016", "--out", str(out), "--settings", str(VV / synth.SETTINGS_FILE),
+    rc = main(["synth", "--seed", "401", "--out", str(out), "--settings", str(VV / synth.SETTINGS_FILE),
                "--no-calibrate", "--no-plots", "--calibration-seeds", "1"])
     assert rc == 0
     text = capsys.readouterr().out

@@ -31,7 +31,7 @@ from ..reference import MODES, Reference, iso_score, score
 from ..structure import Structure
 from .transforms import to_bounded, to_unconstrained
 
-__all__ = ["FitResult", "fit", "score_exact"]
+__all__ = ["FitResult", "fit", "check_bounds", "score_exact"]
 
 
 @dataclass
@@ -72,6 +72,34 @@ def _check(references, structure, objective, protocol):
             raise InputError(f"reference {c} was built for another output grid (output_dt={ref.dt!r} s, "
                              f"{ref.i1} samples) than the protocol's ({protocol.output_dt!r} s, {protocol.n_outputs})")
     return refs
+
+
+def check_bounds(structure: Structure, protocol, bounds: Mapping | None = None) -> dict[str, tuple[float, float]]:
+    """The bounds of ``structure``'s free quantities, ``bounds`` (name -> (lo, hi)) overriding them,
+    checked against the model's facts on ``protocol``: a time constant's lower bound not below the
+    step, a latency's upper bound within the delay line (``max_latency``). A caller (the command
+    line) runs it before any output; :func:`fit` runs it again."""
+    model = structure.model
+    free = structure.free_quantities
+    bnds = {q.name: tuple(map(float, q.bounds)) for q in free}
+    for name, b in (bounds or {}).items():
+        if name not in bnds:
+            raise InputError(f"bound given for {name!r}, which is not a free quantity ({', '.join(bnds)})")
+        lo, hi = map(float, b)
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+            raise InputError(f"bounds for {name}: ({lo!r}, {hi!r}) must be finite with 0 <= lo < hi")
+        bnds[name] = (lo, hi)
+    for q in free:  # a time constant below the step makes the explicit filter unstable
+        if q.param in model.time_constant_params and bnds[q.name][0] < protocol.dt:
+            raise InputError(f"the lower bound of {q.name} ({bnds[q.name][0]!r} s) is below the protocol's time step "
+                             f"dt={protocol.dt!r} s; raise the bound (on the command line --bound NAME=LO:HI) or lower dt "
+                             "(--protocol dt=S)")
+    for q in free:  # a latency bound beyond the delay buffer would be read past its end
+        if q.param in model.latency_params and bnds[q.name][1] > protocol.max_latency:
+            raise InputError(f"the upper bound of {q.name} ({bnds[q.name][1]!r} s) exceeds the protocol's "
+                             f"max_latency={protocol.max_latency!r} s; lower the bound (on the command line --bound NAME=LO:HI) "
+                             "or raise max_latency (--protocol max_latency=S)")
+    return bnds
 
 
 def fit(
@@ -122,22 +150,7 @@ def fit(
         raise InputError(f"learning_rate={learning_rate!r} must be finite and > 0")
     conds = structure.conditions
     free = structure.free_quantities
-    bnds = {q.name: tuple(map(float, q.bounds)) for q in free}
-    for name, b in (bounds or {}).items():
-        if name not in bnds:
-            raise InputError(f"bound given for {name!r}, which is not a free quantity ({', '.join(bnds)})")
-        lo, hi = map(float, b)
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
-            raise InputError(f"bounds for {name}: ({lo!r}, {hi!r}) must be finite with 0 <= lo < hi")
-        bnds[name] = (lo, hi)
-    for q in free:  # a time constant below the step makes the explicit filter unstable
-        if q.param in model.time_constant_params and bnds[q.name][0] < protocol.dt:
-            raise InputError(f"the lower bound of {q.name} ({bnds[q.name][0]!r} s) is below the protocol's time step "
-                             f"dt={protocol.dt!r} s; raise the bound or lower dt")
-    for q in free:  # a latency bound beyond the delay buffer would be read past its end
-        if q.param in model.latency_params and bnds[q.name][1] > protocol.max_latency:
-            raise InputError(f"the upper bound of {q.name} ({bnds[q.name][1]!r} s) exceeds the protocol's "
-                             f"max_latency={protocol.max_latency!r} s; lower the bound or raise max_latency")
+    bnds = check_bounds(structure, protocol, bounds)
     # explicit starts: the paper's values, overridden by ``initial`` (one mapping or a list of them)
     given = [initial] if isinstance(initial, Mapping) or initial is None else list(initial)
     if len(given) > starts:

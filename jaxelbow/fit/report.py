@@ -125,7 +125,6 @@ def read_truth(responses_path) -> dict | None:
     there are no PID values to recover); medians over subjects and trials. None when there is no
     truth file."""
 
-
     folder = Path(responses_path).parent
     if (folder / TRUTH_FILE).is_file() and (folder / MUSCLE_FILE).is_file():
         raise InputError(f"{folder} holds truth files of both generators ({TRUTH_FILE}, {MUSCLE_FILE}); "

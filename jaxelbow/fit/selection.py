@@ -31,7 +31,7 @@ from .optimize import fit, score_exact
 from .report import _columns
 from .uncertainty import AUTOCORRELATED, Samples, laplace, predictive_nll, samples_from_responses, samples_from_traces
 
-__all__ = ["write_selection_csv", "SELECTION_COLUMNS", "compare", "compare_references", "HeldOut", "CANDIDATES", "format_selection"]
+__all__ = ["write_selection_csv", "SELECTION_COLUMNS", "compare", "heldout_by_subject", "compare_references", "HeldOut", "CANDIDATES", "format_selection"]
 
 #: default candidates: (label, structure name)
 CANDIDATES = ("paper", "paper+kd", "paper+activation", "free")

@@ -39,8 +39,6 @@ import numpy as np
 
 from .._io import atomic_write, check_trace as _check_trace, read_lines as _open
 from ..errors import InputError, check_positive
-from ..metrics import Corridor, corridors_from_tests
-from ..metrics.corridors import resample_trace
 from ..models.elbow.params import PARAM_UNITS
 from ..models.elbow.presets import (
     CONDITIONS,
@@ -324,6 +322,7 @@ def _default_grid(traces, grid_dt: float, t_start: float | None, t_end: float | 
 
 def resample_trials(responses: ResponseSet, condition: str, grid: np.ndarray) -> dict[tuple[int, int], np.ndarray]:
     """{(subject, trial): hand_y [m] on ``grid``} by linear interpolation (refuses to extrapolate)."""
+    from ..metrics.corridors import resample_trace  # deferred: jaxelbow.metrics imports JAX; the CLI checks its paths first
 
     return {(s, tr): resample_trace(f"{responses.source}: trial {(s, c, tr)}", v, grid)
             for (s, c, tr), v in responses.items() if c == condition}
@@ -338,6 +337,7 @@ def condition_corridors(responses: ResponseSet, grid_dt: float = 0.001, *, t_sta
     the statistic runs over subjects (n_traces = number of subjects); ``False`` pools all trials.
     The grid and the statistic: module docstring. Needs at least 2 traces per condition.
     """
+    from ..metrics import corridors_from_tests  # deferred: jaxelbow.metrics imports JAX; the CLI checks its paths first
 
     grid_dt = check_positive("grid_dt", grid_dt)
     out = {}
@@ -361,6 +361,7 @@ def condition_corridors(responses: ResponseSet, grid_dt: float = 0.001, *, t_sta
 
 def _corridor_and_n(value):
     """Accept a Corridor or a (Corridor, n_traces) pair."""
+    from ..metrics import Corridor  # deferred: jaxelbow.metrics imports JAX; the CLI checks its paths first
 
     if isinstance(value, Corridor):
         return value, None
@@ -396,6 +397,7 @@ def write_corridors(path, corridors: Mapping) -> None:
 def read_corridors(path, *, with_counts: bool = False) -> dict:
     """Read the corridor CSV -> ``{condition: Corridor}`` (curves in metres); with ``with_counts``
     -> ``{condition: (Corridor, n_traces)}`` (n_traces None when the column is empty)."""
+    from ..metrics import Corridor  # deferred: jaxelbow.metrics imports JAX; the CLI checks its paths first
 
     path, lines = _open(path)
     rows, idx = _table(path, lines, CORRIDOR_COLUMNS)

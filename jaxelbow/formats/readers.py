@@ -14,8 +14,6 @@ import numpy as np
 
 from ..errors import InputError
 from ..models.body.data import read_body_traces, read_body_webplotdigitizer
-from ..models.elbow.anthropometry import AVERAGE_SUBJECT, arm_segments
-from ..reference import references_from_responses, references_from_traces
 from . import dataset, isomme
 
 __all__ = ["ISOMME_OPTIONS", "load_responses", "refuse_isomme_options", "fit_references", "FitData", "load_traces"]
@@ -38,6 +36,7 @@ def load_responses(path, what: str = "--data", *, mapping=None, channel=None, cf
     """``(source path, ResponseSet)`` from a responses CSV, a folder holding one, or a folder of ISO-MME
     tests (then ``mapping``, ``channel``, ``point`` (grip or wrist), ``t0`` and ``cfc`` apply); ISO-MME
     options given for a CSV are refused in one line naming ``what``."""
+    from ..models.elbow.anthropometry import AVERAGE_SUBJECT, arm_segments  # deferred: JAX (the CLI reads its paths first)
     p = Path(path)
     if p.is_file() and p.suffix.lower() == ".mme":
         p = p.parent  # one test: its folder
@@ -101,6 +100,7 @@ def fit_references(fit: dict, fit_path, protocol, *, data=None) -> FitData:
     references with the fit's objective) or test traces of named channels (the tidy traces CSV or a
     WebPlotDigitizer export, references with the fit's channel weights). One line where they cannot
     be read or lack a condition or channel the fit used."""
+    from ..reference import references_from_responses, references_from_traces  # deferred: jaxelbow.reference imports JAX; the CLI reads its paths first
 
     d = fit["data"]
     reader = d.get("reader") or {"format": "csv"}

@@ -36,6 +36,15 @@ def _figure(title: str):
     return fig, axes.ravel()
 
 
+def _legend_below(fig, axes) -> None:
+    """One legend below the panels (from the first panel that has curves), off every curve."""
+    for ax in axes:
+        handles, labels = ax.get_legend_handles_labels()
+        if handles:
+            fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 6), fontsize=9)
+            return
+
+
 def _finish(fig, axes, path) -> None:
     import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
 
@@ -71,6 +80,7 @@ def _bands(ax, c, color, alphas, labels):
                         alpha=alpha, lw=0, label=label)
     return t
 
+
 def plot_trials(path, responses, subject: int, *, label: str | None = None, conditions=CONDITIONS):
     """Fig. 2 style: one subject's trials (trial 1 vs trial 2, or all present), four panels.
 
@@ -88,10 +98,9 @@ def plot_trials(path, responses, subject: int, *, label: str | None = None, cond
             t, y = responses[(subject, cond, tr)]
             ax.plot(np.asarray(t) * 1e3, np.asarray(y) * 1e3, styles[j % len(styles)], ms=3, lw=1.2,
                     label=f"trial {tr}")
-        if trials:
-            ax.legend(loc="lower right", fontsize=9)
-        else:
+        if not trials:
             ax.text(0.5, 0.5, "no trials", transform=ax.transAxes, ha="center")
+    _legend_below(fig, axes)
     _finish(fig, axes, path)
     return fig
 
@@ -115,7 +124,7 @@ def plot_corridors(path, corridors: Mapping, *, label: str | None = None, respon
                 ax.plot(np.asarray(tt) * 1e3, np.asarray(yy) * 1e3, color="0.45", lw=0.5, alpha=0.6,
                         label="trials" if k == 0 else None)
         ax.plot(t, np.asarray(c.mean) * 1e3, color="C0", lw=2, label="mean")
-        ax.legend(loc="lower right", fontsize=8)
+    _legend_below(fig, axes)
     _finish(fig, axes, path)
     return fig
 
@@ -139,7 +148,7 @@ def plot_corridor_kinds(path, corridors: Mapping, arcs: Mapping, *, label: str |
             for j, side in enumerate(getattr(a, band)):
                 ax.plot(side[:, 0] * 1e3, side[:, 1] * 1e3, color="C3", lw=1.0, ls=ls,
                         label=f"ARCGen {k + 1} SD" if j == 0 else None)
-        ax.legend(loc="lower right", fontsize=7)
+    _legend_below(fig, axes)
     _finish(fig, axes, path)
     return fig
 

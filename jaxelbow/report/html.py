@@ -114,7 +114,6 @@ def build_report(fit_path, *, data=None, sweep=None) -> tuple[str, dict]:
     """(HTML text, the recomputed scores ``{condition: {"cora": {...}, "iso18571": {...}}}``) of a
     fit.json of any registered model (its ``fit_setup`` rebuilds what was simulated)."""
 
-
     fit_path = Path(fit_path)
     fit = read_fit_json(fit_path, model=None)
     model = get_model(fit.get("model", "elbow"))

@@ -175,7 +175,6 @@ def _score(reference, predicted) -> float:
     corridor bands where every channel has them (the elbow's test corridors), else its mean traces
     (the body's digitised test traces), channels combined with the reference's weights."""
 
-
     mode = "corridors" if all(ch.corridor is not None for ch in reference.channels) else "mean"
     response = {ch.name: np.asarray(predicted[ch.name].mean, np.float64)[None] for ch in reference.channels}
     with precision.analysis():
@@ -292,7 +291,6 @@ def write_body_corridors(path, results: dict) -> None:
     """The body population's predicted corridors as a tidy CSV (docs/formats.md), atomically:
     ``condition, channel, unit, time_s, mean, sd, inner_lower, inner_upper, outer_lower, outer_upper,
     n_traces``, values in the channel's unit (mm, deg)."""
-
 
     n = results["distribution"]["n_subjects"]
     with atomic_write(path, newline="") as fh:

@@ -172,7 +172,6 @@ def _score_host(res: dict, conds, ref) -> None:
     """Exact CORA (float64, on the host) of each group's rows against its condition's multi-channel
     reference (body test traces), into ``res["cora"]`` as the fused scorer would leave it: (G, rows)."""
 
-
     per = []
     with precision.analysis():
         for g, cond in enumerate(conds):

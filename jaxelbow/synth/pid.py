@@ -285,7 +285,6 @@ def structured_volunteers(values: Mapping[str, float], *, structure: str = "pape
     random frame phase per trace and Gaussian digitisation noise ``noise_sd`` [m]. The recovery case:
     a fit of that structure has a true answer, ``values``. Returns a ResponseSet."""
 
-
     check_positive("frame_rate", frame_rate)
     check_nonnegative("noise_sd", noise_sd)
     for name, n in (("n_subjects", n_subjects), ("n_trials", n_trials)):
@@ -322,7 +321,6 @@ def intra_subject_cora(responses, *, first: int = 1, second: int = 2) -> dict:
     not cover it: no extrapolation) and rated with :func:`jaxelbow.metrics.intra_subject_table`
     with the whole record as the CORA interval. Returns that function's dict.
     """
-
 
     grid = np.round(np.arange(int(round(INTRA_T_END / INTRA_GRID_DT)) + 1) * INTRA_GRID_DT, 12)
     pairs = {}

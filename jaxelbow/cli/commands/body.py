@@ -117,8 +117,9 @@ def _register_select(sub) -> None:
     f.set_defaults(func=run_select)
 
 
-NO_HELDOUT = ("the body's selection holds nothing out: one trace per condition and channel has no second trial or "
-              "subject (the tests of several subjects, or --subjects N in the demonstration, have)")
+NO_HELDOUT = ("the body's selection holds nothing out: a held-out split needs the tests of at least 2 subjects in "
+              "every condition, on both sides of the split (a folder of ISO-MME tests of several subjects, or --subjects N "
+              "in the demonstration); one trace per condition and channel has none")
 
 
 def run_select(args) -> int:

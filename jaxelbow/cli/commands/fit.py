@@ -135,6 +135,9 @@ def run(args: argparse.Namespace) -> int:
     targets = references_from_responses(responses, protocol, conditions=conditions, mode=args.objective)
     free = None if not args.free else [f.strip() for f in args.free.split(",") if f.strip()]
     structure = make_structure(ELBOW, args.structure, tuple(targets), free)
+    from ...fit.optimize import check_bounds
+
+    check_bounds(structure, protocol, _bounds(args.bound))  # before any output
     if not args.json:
         print(f"fitting {structure.name} structure, {len(targets)} condition(s), {args.starts} starts, data {src}"
               + (" (SYNTHETIC virtual volunteers)" if synthetic else ""),

@@ -32,6 +32,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 
 from ..._mjx import mjx
@@ -90,8 +91,6 @@ def jerk_plant(subject, spec) -> JerkPlant:
 
 @functools.cache  # one plant per subject (its values) and test set-up
 def _build(subject, spec) -> JerkPlant:
-    import mujoco  # deferred: MuJoCo, when a model is built
-
     side = spec.arm[0]
     posture = {f"shoulder_{side}_flex": float(np.degrees(spec.shoulder_flex_rad)),
                f"elbow_{side}_flex": float(np.degrees(spec.elbow_flex_rad))}

@@ -214,7 +214,6 @@ class BodyModel:
         ``settle_frequency`` (:class:`BodyProtocol`), and the scenario's ``duration_s``, ``settle_s``,
         ``dt_s`` as overrides. Paths are relative to the sweep file."""
 
-
         where = f"{src}: [protocol]"
         table = {} if table is None else table
         if not isinstance(table, dict):
@@ -299,7 +298,6 @@ def _chunked(plant, protocol, chunk: int, per_subject: bool):
     """The rollout over a batch larger than ``chunk``: chunks one after another, jitted once per
     plant (one per occupant kind), protocol and chunk size (an eager call would otherwise trace the
     whole loop again)."""
-
 
     run = _compiled(plant, protocol, True, per_subject=per_subject)
 

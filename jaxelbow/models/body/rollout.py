@@ -33,6 +33,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 
 from ..._export_cache import cached
@@ -186,8 +187,6 @@ class BodyPlant:
 
     @cached_property
     def body_ids(self) -> dict:
-        import mujoco  # deferred: MuJoCo, when a model is built
-
         def bid(name):
             i = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
             if i < 0:
@@ -198,8 +197,6 @@ class BodyPlant:
 
     @cached_property
     def site_ids(self) -> np.ndarray:
-        import mujoco  # deferred: MuJoCo, when a model is built
-
         ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s) for s in CHANNEL_SITES.values()]
         missing = [s for s, i in zip(CHANNEL_SITES.values(), ids) if i < 0]
         if missing:
@@ -208,8 +205,6 @@ class BodyPlant:
 
     @cached_property
     def stick_site_ids(self) -> np.ndarray:
-        import mujoco  # deferred: MuJoCo, when a model is built
-
         return np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s) for s in STICK_SITES], np.int32)
 
     @cached_property
@@ -234,8 +229,6 @@ def plant_for(subject=None, occupant: str = "driver", posture: str | None = None
 @functools.cache
 def _build_plant(subject, occupant, posture) -> BodyPlant:
     """One plant per subject (its values), occupant kind and posture: built once."""
-    import mujoco  # deferred: MuJoCo, when a model is built
-
     model = build_model(subject, posture)
     qpos0 = np.asarray(posture_qpos(model, posture), float)
     dofs = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(1, model.njnt))

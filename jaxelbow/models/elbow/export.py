@@ -78,7 +78,7 @@ def lsdyna_fragment(params, *, subject=AVERAGE_SUBJECT, protocol: Protocol = Pro
     ]
     lines += [
         # one sentence a line: wrap_comments folds them to 80 columns
-        "$ sign: positive phi = elbow flexion (hand up); orient CIDA/CIDB so their phi axis is the flexion axis.",
+        "$ sign: phi > 0 is flexion (hand up); CIDA/CIDB's phi axis is the flexion axis.",
         "$ Curve 9001: resisting moment vs rotation [rad]; curve 9002: damping moment vs rotation rate [rad/ms] "
         "(extension < 0 < flexion).",
         "*KEYWORD",
