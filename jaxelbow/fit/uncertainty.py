@@ -326,12 +326,14 @@ def _lm(prob: _Problem, u0: np.ndarray, *, mask: np.ndarray | None = None, max_i
         at_u0: tuple | None = None):
     """Levenberg–Marquardt on the objective from u0 ((n,), or (B, n) with ``batch``); coordinates
     where ``mask`` is False stay fixed; ``at_u0`` = (r, J) already computed at u0 (batch only) saves
-    the first simulation. Returns u, objective, iterations, converged, r, J."""
+    the first simulation; ``mask`` may be (B, n), a mask per row (profiles of several coordinates in
+    one batch). Returns u, objective, iterations, converged, r, J."""
     u = np.array(u0, dtype=float)
     if not batch:
         u = u[None]
     B, n = u.shape
     mask = np.ones(n, bool) if mask is None else np.asarray(mask, bool)
+    mask = np.broadcast_to(mask, (B, n))
     f = prob.res_jac_batch if batch else (lambda x: tuple(a[None] for a in prob.res_jac(x[0])))
 
     def evaluate(x):
@@ -340,7 +342,7 @@ def _lm(prob: _Problem, u0: np.ndarray, *, mask: np.ndarray | None = None, max_i
 
     def masked_normal_equations(u, r, J):  # fixed coordinates: no gradient, identity rows and columns
         g, H = prob.normal_equations(u, r, J)
-        return np.where(mask, g, 0.0), np.where(mask[:, None] & mask[None, :], H, np.eye(n))
+        return np.where(mask, g, 0.0), np.where(mask[:, :, None] & mask[:, None, :], H, np.eye(n))
 
     if at_u0 is not None and batch:
         r, J = (np.array(a, dtype=float) for a in at_u0)
@@ -438,8 +440,11 @@ def laplace(result: FitResult, samples: Samples, *, subject=None, protocol=None,
             lo = max(val - z * s, sum(bounds[free.index(n)][0] for n in (p["a"], p["b"])))
             hi = min(val + z * s, sum(bounds[free.index(n)][1] for n in (p["a"], p["b"])))
             combos[f"{p['a']}+{p['b']}"] = {"value": val, "interval": (lo, hi), "unit": units[p["a"]]}
-        profiles = {name: _profile(prob, u, F, free.index(name), sd, profile_points, chi2, bounds)
-                    for name in sorted({p[k] for p in pairs for k in ("a", "b")}, key=free.index)} if profile_points else {}
+        names = sorted({p[k] for p in pairs for k in ("a", "b")}, key=free.index)
+        profiles = {}
+        if profile_points and names:
+            by_coord = _profiles(prob, u, F, [free.index(n) for n in names], sd, profile_points, chi2, bounds)
+            profiles = {n: by_coord[free.index(n)] for n in names}
         noise_sd = {k: float(math.sqrt(np.mean(r[a:b] ** 2))) for k, (a, b) in zip(prob.keys, prob.segments)}
         lag1 = {k: _lag1(r[a:b], samples.data[k][3], samples.data[k][1]) for k, (a, b) in zip(prob.keys, prob.segments)}
         boot = _bootstrap(prob, u, bootstrap, seed, level, value) if bootstrap else None
@@ -497,25 +502,35 @@ def _bootstrap(prob: _Problem, u_map, n, seed, level, value):
     }
 
 
-def _profile(prob: _Problem, u_map, F_map, i, sd, points, chi2, bounds):
-    """Profile of −log posterior along coordinate i (the others re-optimised), and its interval."""
-    span = 4.0 * max(sd[i], 0.05)
-    grid = u_map[i] + np.linspace(-span, span, points)
-    start = np.repeat(u_map[None], points, axis=0)
-    start[:, i] = grid
-    mask = np.ones(u_map.size, bool)
-    mask[i] = False
-    _, F, _, conv, *_ = _lm(prob, start, mask=mask, batch=True, max_iter=60)
-    delta = 2 * (np.asarray(F) - F_map)
-    lo = _crossing(grid, delta, chi2, side=-1, centre=points // 2)
-    hi = _crossing(grid, delta, chi2, side=+1, centre=points // 2)
+def _profiles(prob: _Problem, u_map, F_map, coords, sd, points, chi2, bounds) -> dict[int, dict]:
+    """Profiles of −log posterior along each coordinate in ``coords`` (the others re-optimised), and
+    their intervals: every coordinate's grid points in one batched Levenberg–Marquardt run."""
+    grids, starts, masks = {}, [], []
+    for i in coords:
+        span = 4.0 * max(sd[i], 0.05)
+        grids[i] = u_map[i] + np.linspace(-span, span, points)
+        start = np.repeat(u_map[None], points, axis=0)
+        start[:, i] = grids[i]
+        mask = np.ones((points, u_map.size), bool)
+        mask[:, i] = False
+        starts.append(start)
+        masks.append(mask)
+    _, F, _, conv, *_ = _lm(prob, np.concatenate(starts), mask=np.concatenate(masks), batch=True, max_iter=60)
+    out = {}
+    for k, i in enumerate(coords):
+        rows = slice(k * points, (k + 1) * points)
+        grid = grids[i]
+        delta = 2 * (np.asarray(F[rows]) - F_map)
+        lo = _crossing(grid, delta, chi2, side=-1, centre=points // 2)
+        hi = _crossing(grid, delta, chi2, side=+1, centre=points // 2)
 
-    def val(x):
-        return float(to_bounded(jnp.asarray(x, jnp.float64), *bounds[i]))
+        def val(x, i=i):
+            return float(to_bounded(jnp.asarray(x, jnp.float64), *bounds[i]))
 
-    return {"grid": [val(x) for x in grid], "delta_2nll": [float(x) for x in delta],
-            "interval": [val(lo[0]), val(hi[0])], "open": [lo[1], hi[1]],
-            "unconverged": [int(k) for k in np.flatnonzero(~np.asarray(conv))]}  # grid indices
+        out[i] = {"grid": [val(x) for x in grid], "delta_2nll": [float(x) for x in delta],
+                  "interval": [val(lo[0]), val(hi[0])], "open": [lo[1], hi[1]],
+                  "unconverged": [int(j) for j in np.flatnonzero(~np.asarray(conv[rows]))]}  # grid indices
+    return out
 
 
 def _crossing(grid, delta, level, side, centre):
