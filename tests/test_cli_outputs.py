@@ -361,3 +361,25 @@ def test_fit_latency_bound_beyond_the_delay_line_is_one_line_in_option_names(wor
     one_error_line(capsys, "lower the bound (on the command line --bound NAME=LO:HI) or raise max_latency "
                            "(--protocol max_latency=S)")
     assert not (work / "f" / "fit.json").exists()
+
+
+def test_select_writes_its_record_and_table(work, capsys):
+    """The one end-to-end run of `jaxelbow select` (tiny budget: one condition, one start, 3 steps):
+    selection.json in the shared layout (jaxelbow.fit.selection.selection_record) with the held-out
+    split named, and selection.csv with its SYNTHETIC label, a row per candidate."""
+    import csv
+    import json
+
+    argv = ["select", "--candidates", "paper,free", "--starts", "1", "--steps", "3", "--conditions",
+            "closed_eye_tensed", "--out", "sel", "--no-progress"]
+    assert run(argv) == 0
+    out = capsys.readouterr().out
+    assert "held-out" in out and "SYNTHETIC" in out
+    doc = json.loads((work / "sel" / "selection.json").read_text())
+    assert (doc["schema_version"], doc["model"]) == (2, "elbow")
+    assert doc["heldout"] == "fitted to trial 1, scored on trial 2" and doc["no_heldout"] is None
+    assert [r["structure"] for r in doc["candidates"]] == ["paper", "free"] and doc["run_time_s"] > 0
+    lines = (work / "sel" / "selection.csv").read_text().splitlines()
+    assert lines[0].startswith("# scored on SYNTHETIC")
+    rows = list(csv.DictReader(lines[1:]))
+    assert [r["structure"] for r in rows] == ["paper", "free"] and all(0 < float(r["heldout_cora"]) <= 1 for r in rows)

@@ -65,11 +65,11 @@ from ..models.elbow.protocol import Protocol
 from ..structure import make_structure
 from ..synth.pid import _video
 from .optimize import FitResult
-from .report import _columns
+from .report import _columns, provenance
 from .transforms import to_bounded
 from .uncertainty import LEVEL, _lm, _unconstrained, samples_from_responses
 
-__all__ = ["format_population_table", "predicted_population", "write_subjects_csv", "Hierarchical", "hierarchical_fit", "hierarchical_fit_samples", "population_volunteers"]
+__all__ = ["population_fit_record", "format_population_table", "predicted_population", "write_subjects_csv", "Hierarchical", "hierarchical_fit", "hierarchical_fit_samples", "population_volunteers"]
 
 
 @dataclass
@@ -576,3 +576,15 @@ def format_population_table(h, synthetic: bool, truth=None) -> str:
                      f"{len(inside)} of {len(h.names)}" + ("" if len(inside) == len(h.names) else " (outside: " + ", ".join(
                          k for k in h.names if k not in inside) + ")"))
     return "\n".join(lines)
+
+
+def population_fit_record(h: "Hierarchical", pooled: FitResult, *, data: Mapping, model_record: Mapping | None = None,
+                          truth: Mapping | None = None, argv=None, run_time_s: float | None = None) -> dict:
+    """population_fit.json, one layout for every model: the model and structure, the data, the model's
+    own record (``Model.fit_record``), the pooled fit that seeded the population fit, the population
+    fit itself (:meth:`Hierarchical.to_dict`), the SYNTHETIC demonstration's generating values where
+    there are any, and provenance."""
+    st = pooled.structure
+    return {"model": st.model.name, "structure": st.name, "data": dict(data), **dict(model_record or {}),
+            "pooled_fit": {k: float(v) for k, v in pooled.values.items() if k in st.free}, **h.to_dict(),
+            "truth": None if truth is None else dict(truth), "provenance": provenance(argv), "run_time_s": run_time_s}

@@ -28,10 +28,10 @@ from ..errors import InputError
 from ..reference import iso_score, references_from_responses, references_from_traces
 from ..structure import make_structure
 from .optimize import fit, score_exact
-from .report import _columns
+from .report import _columns, provenance
 from .uncertainty import AUTOCORRELATED, Samples, laplace, predictive_nll, samples_from_responses, samples_from_traces
 
-__all__ = ["write_selection_csv", "SELECTION_COLUMNS", "compare", "heldout_by_subject", "compare_references", "HeldOut", "CANDIDATES", "format_selection"]
+__all__ = ["SELECTION_SCHEMA_VERSION", "selection_record", "write_selection_csv", "SELECTION_COLUMNS", "compare", "heldout_by_subject", "compare_references", "HeldOut", "CANDIDATES", "format_selection"]
 
 #: default candidates: (label, structure name)
 CANDIDATES = ("paper", "paper+kd", "paper+activation", "free")
@@ -212,6 +212,22 @@ def format_selection(rows: list[dict], *, synthetic: bool = False, no_heldout: s
     if unconverged:
         lines.append("a CORA fit or MAP search did not converge (read as unconverged): " + ", ".join(unconverged))
     return "\n".join(lines)
+
+
+#: The version of selection.json's layout (:func:`selection_record`).
+SELECTION_SCHEMA_VERSION = 2
+
+
+def selection_record(model, rows: list[dict], *, data: Mapping, settings: Mapping, heldout: HeldOut | None = None,
+                     no_heldout: str | None = None, model_record: Mapping | None = None, argv=None,
+                     run_time_s: float | None = None) -> dict:
+    """selection.json: the rows of :func:`compare_references` (or :func:`compare`) with what was held out
+    (the split's description, or why there is none), the data, the settings, the model's own record
+    (``Model.fit_record``: what a replay rebuilds) and provenance; one layout for every model."""
+    what = heldout.what if heldout is not None else next((r["heldout"] for r in rows if r.get("heldout")), None)
+    return {"schema_version": SELECTION_SCHEMA_VERSION, "model": model.name, "candidates": rows, "heldout": what,
+            "no_heldout": None if what is not None else no_heldout, "data": dict(data), **dict(model_record or {}),
+            "settings": dict(settings), "provenance": provenance(argv), "run_time_s": run_time_s}
 
 
 #: The columns of selection.csv: (row key of :func:`compare`, column name).

@@ -142,8 +142,8 @@ def run_select(args) -> int:
     subject, protocol, traces, truth, source, reader = _body_traces(args, conditions, channels, sc)
     from ...models.body.data import write_body_traces
     from ...synth.body import SYNTHETIC_TRUTH
-    from ...fit.report import file_sha256, provenance, write_json
-    from ...fit.selection import compare_references, format_selection, heldout_by_subject
+    from ...fit.report import file_sha256, write_json
+    from ...fit.selection import compare_references, format_selection, heldout_by_subject, selection_record
     from ...reference import references_from_traces as trace_references
     from ...fit.uncertainty import samples_from_traces
     from ...fit.selection import write_selection_csv
@@ -175,12 +175,11 @@ def run_select(args) -> int:
                              else ""))
         data["truth"] = dict(SYNTHETIC_TRUTH)
     data["sha256"] = file_sha256(data["source"])
-    payload = {"schema_version": 2, "model": "body", "candidates": rows,
-               "heldout": None if held is None else held.what, "no_heldout": no_heldout,
-               "data": data, **BODY.fit_record(subject, protocol),
-               "settings": {"starts": args.starts, "steps": args.steps, "seed": args.seed,
-                            "learning_rate": args.learning_rate, "weights": weights},
-               "provenance": provenance(getattr(args, "argv", None)), "run_time_s": time.perf_counter() - t0}
+    payload = selection_record(BODY, rows, data=data, heldout=held, no_heldout=no_heldout,
+                               model_record=BODY.fit_record(subject, protocol),
+                               settings={"starts": args.starts, "steps": args.steps, "seed": args.seed,
+                                         "learning_rate": args.learning_rate, "weights": weights},
+                               argv=getattr(args, "argv", None), run_time_s=time.perf_counter() - t0)
     write_json(out_dir / "selection.json", payload)
     write_selection_csv(out_dir / "selection.csv", rows, truth is not None, label=label or "")
     print(format_selection(rows, synthetic=truth is not None, no_heldout=no_heldout,

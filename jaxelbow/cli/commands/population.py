@@ -193,12 +193,14 @@ def run(args: argparse.Namespace) -> int:
 def _run_fit(args, out) -> int:
     """``population --fit``: the hierarchical inter-subject fit (jaxelbow.fit.hierarchical)."""
     import sys
+    import time
 
+    t0 = time.perf_counter()
     from ...formats.dataset import condition_corridors, is_synthetic
     from ...models.elbow.model import ELBOW
     from ...fit import fit, make_structure
     from ...fit.hierarchical import hierarchical_fit
-    from ...fit.report import file_sha256, provenance, write_json
+    from ...fit.report import file_sha256, write_json
     from ...reference import references_from_responses
     from ...resources import default_dataset
 
@@ -239,10 +241,11 @@ def _run_fit(args, out) -> int:
     for w in h.warnings:
         print(f"warning: {w}", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
-    payload = {"model": "elbow", "structure": structure.name, "data": {"source": str(src), "synthetic": synthetic,
-               "sha256": file_sha256(src), "subjects": responses.subjects(), "conditions": list(targets)},
-               "pooled_fit": {k: float(v) for k, v in pooled.values.items()}, **h.to_dict(),
-               "provenance": provenance(getattr(args, "argv", None))}
+    from ...fit.hierarchical import population_fit_record
+
+    payload = population_fit_record(h, pooled, data={"source": str(src), "synthetic": synthetic, "sha256": file_sha256(src),
+                                                     "subjects": responses.subjects(), "conditions": list(targets)},
+                                    argv=getattr(args, "argv", None), run_time_s=time.perf_counter() - t0)
     write_json(out / "population_fit.json", payload)
     from ...fit.hierarchical import write_subjects_csv
     write_subjects_csv(out / "population_fit_subjects.csv", h,
@@ -352,18 +355,18 @@ def _run_body_fit(args, out) -> int:
                  "spread": dict(SYNTHETIC_SPREAD)}
         truth["median"] = {q: float(np.median([truth["subjects"][s][q] for s in truth["subjects"]]))
                            for q in truth["centre"]}
-    from ...fit.report import file_sha256, provenance, write_json
+    from ...fit.report import file_sha256, write_json
 
     out.mkdir(parents=True, exist_ok=True)
-    payload = {"model": "body", "structure": res.pooled.structure.name,
-               "data": {"source": source, "synthetic": truth is not None, "subjects": h.subjects,
-                        **({} if reference is None else {"sha256": file_sha256(reference)}),
-                        "conditions": conditions, "channels": channels,
-                        "anthropometry": {s: dict(subjects[s]._asdict()) for s in h.subjects}},
-               **BODY.fit_record(BODY.default_subject, protocol),
-               "pooled_fit": {k: float(v) for k, v in res.pooled.values.items() if k in res.pooled.structure.free},
-               **h.to_dict(), "truth": truth, "provenance": provenance(getattr(args, "argv", None)),
-               "run_time_s": time.perf_counter() - t0}
+    from ...fit.hierarchical import population_fit_record
+
+    payload = population_fit_record(
+        h, res.pooled, data={"source": source, "synthetic": truth is not None, "subjects": h.subjects,
+                             **({} if reference is None else {"sha256": file_sha256(reference)}),
+                             "conditions": conditions, "channels": channels,
+                             "anthropometry": {s: dict(subjects[s]._asdict()) for s in h.subjects}},
+        model_record=BODY.fit_record(BODY.default_subject, protocol), truth=truth, argv=getattr(args, "argv", None),
+        run_time_s=time.perf_counter() - t0)
     write_json(out / "population_fit.json", json.loads(json.dumps(payload, default=str)))
     from ...fit.hierarchical import write_subjects_csv
     write_subjects_csv(out / "population_fit_subjects.csv", h,

@@ -62,8 +62,8 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"{name} {v!r} must be >= 1")
     from ...formats.dataset import is_synthetic
     from ...models.elbow.model import ELBOW
-    from ...fit.report import file_sha256, provenance, write_json
-    from ...fit.selection import compare, format_selection, write_selection_csv
+    from ...fit.report import file_sha256, write_json
+    from ...fit.selection import compare, format_selection, selection_record, write_selection_csv
     from ...structure import make_structure
     from ...resources import default_dataset
 
@@ -84,12 +84,10 @@ def run(args: argparse.Namespace) -> int:
 
     rows = compare(responses, ELBOW, candidates, conditions=conditions, starts=args.starts, max_steps=args.steps,
                    seed=args.seed, progress=not args.no_progress and sys.stderr.isatty(), report=report)
-    payload = {"schema_version": 2, "model": "elbow", "candidates": rows,
-               "data": {"source": str(src), "synthetic": synthetic, "sha256": file_sha256(src),
-                        "subjects": responses.subjects(), "n_traces": len(responses)},
-               "settings": {"starts": args.starts, "steps": args.steps, "seed": args.seed},
-               "provenance": provenance(getattr(args, "argv", None)),
-               "run_time_s": time.perf_counter() - t0}
+    payload = selection_record(ELBOW, rows, data={"source": str(src), "synthetic": synthetic, "sha256": file_sha256(src),
+                                                  "subjects": responses.subjects(), "n_traces": len(responses)},
+                               settings={"starts": args.starts, "steps": args.steps, "seed": args.seed},
+                               argv=getattr(args, "argv", None), run_time_s=time.perf_counter() - t0)
     write_json(out_dir / "selection.json", payload)
     write_selection_csv(out_dir / "selection.csv", rows, synthetic)
     print(format_selection(rows, synthetic=synthetic))
