@@ -222,7 +222,13 @@ def _cora_dict(r: CoraRating) -> dict:
 
 
 def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivity=None, identifiability=None,
-                   uncertainty=None, truth: Mapping | None = None) -> dict:
+                   uncertainty=None, truth: Mapping | None = None, subject=None, protocol=None,
+                   channels: Mapping[str, float] | None = None, argv=None) -> dict:
+    """fit.json, one layout for every model (``schema_version``): the fitted parameters per condition,
+    the structure's quantities with their intervals, the scores, the optimiser's record, warnings,
+    uncertainty, the data and where given the generating values (``truth``), the sensitivity and
+    identifiability, the weighted ``channels``, the model's own record of ``subject`` and ``protocol``
+    (``Model.fit_record``: what a replay rebuilds) and provenance (``argv``, versions, time)."""
     st = result.structure
     FIT_PARAMS, PARAM_UNITS = st.model.fit_params, st.model.param_units
     edge = at_bound(result)
@@ -278,6 +284,11 @@ def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivit
         out["sensitivity"] = sensitivity
     if identifiability is not None:
         out["identifiability"] = identifiability
+    if channels is not None:
+        out["channels"] = dict(channels)
+    if protocol is not None:
+        out.update(st.model.fit_record(st.model.default_subject if subject is None else subject, protocol))
+    out["provenance"] = provenance(argv)
     return out
 
 

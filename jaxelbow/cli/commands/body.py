@@ -406,7 +406,7 @@ def run_fit(args) -> int:
         fields = tuple(dict.fromkeys(q.param for q in structure.free_quantities))
         sens = sensitivity(result, refs, subject=subject, protocol=protocol, params=fields)
         ident = identifiability(result, refs, subject=subject, protocol=protocol, params=fields)
-    from ...fit.report import provenance, result_to_dict
+    from ...fit.report import result_to_dict
 
     free_q = structure.free_quantities
     truth_values = {q.name: float(getattr(truth[q.conditions[0]], q.param)) for q in free_q} if truth else None
@@ -421,10 +421,8 @@ def run_fit(args) -> int:
         data["sha256"] = file_sha256(args.data)
     # the layout of `jaxelbow fit`'s fit.json (jaxelbow.fit.report.result_to_dict), and the body's own blocks
     payload = result_to_dict(result, data=data, uncertainty=unc, truth=truth_values, sensitivity=sens,
-                             identifiability=ident)
-    payload["channels"] = {ch.name: ch.weight for ch in refs[conditions[0]].channels}
-    payload.update(BODY.fit_record(subject, protocol))  # what a replay (report, export) rebuilds
-    payload["provenance"] = provenance(getattr(args, "argv", None))
+                             identifiability=ident, channels={ch.name: ch.weight for ch in refs[conditions[0]].channels},
+                             subject=subject, protocol=protocol, argv=getattr(args, "argv", None))
     for w in payload["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
     # outputs last, the figure first and fit.json at the end: a failure leaves no result that looks complete

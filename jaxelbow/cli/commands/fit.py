@@ -116,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
     from ...models.elbow.model import ELBOW
     from ...fit import fit, make_structure
     from ...reference import references_from_responses
-    from ...fit.report import (file_sha256, format_table, json_safe, provenance, read_truth, result_to_dict,
+    from ...fit.report import (file_sha256, format_table, json_safe, read_truth, result_to_dict,
                               write_json)
 
     from ...resources import default_dataset
@@ -179,9 +179,7 @@ def run(args: argparse.Namespace) -> int:
             "conditions": list(targets), "n_traces": len(responses), "sha256": file_sha256(src),
             "reader": reader_options(src, args)}
     payload = result_to_dict(result, data=data, sensitivity=sens, identifiability=ident, uncertainty=unc,
-                             truth=truth)
-    payload.update(ELBOW.fit_record(subject, protocol))  # what a replay (report, export) rebuilds
-    payload["provenance"] = provenance(getattr(args, "argv", None))
+                             truth=truth, subject=subject, protocol=protocol, argv=getattr(args, "argv", None))
     payload["run_time_s"] = time.perf_counter() - t0  # the whole job: reading, fitting, scoring
     write_json(out_dir / "fit.json", payload)
     fig_path = None
