@@ -5,8 +5,9 @@ Measured as a user runs it, the console script in a fresh process: once with an 
 ``JAXELBOW_CACHE_DIR`` (a temporary folder), then twice with that folder warm. Then, in one warm
 process, the stages of the same command (the CORA fit, the Laplace step and its profiles, the
 figure; the rest is reading, scoring and writing) and the baseline beside them: one forward
-simulation of the fit's batch (64 starts × 4 conditions = 256 sets, jitted) against its gradient,
-whose ratio says what a fit step costs beyond simulating. Writes ``benchmarks/results/main_job.json``.
+simulation of as many sets as the fit's batch holds (64 starts × 4 conditions = 256 sets; here 256 K_p
+values of one condition, jitted) against its gradient, whose ratio says what a fit step's gradient
+costs beyond simulating (a proxy: the fit's own loss is the CORA surrogate over four conditions). Writes ``benchmarks/results/main_job.json``.
 
     python benchmarks/main_job.py
 """
@@ -28,13 +29,25 @@ FIRST_TARGET_S = 30.0
 WARM_TARGET_S = 10.0
 
 
+#: the console script of this interpreter's installation (not whichever ``jaxelbow`` PATH finds first)
+SCRIPT = str(Path(sys.executable).parent / "jaxelbow")
+#: cache settings of the user's own that would win over JAXELBOW_CACHE_DIR (the first call must start empty)
+_USER_CACHE_VARS = ("JAX_COMPILATION_CACHE_DIR", "JAXELBOW_EXPORT_CACHE", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
+                    "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES")
+
+
+def _env(cache: str) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in _USER_CACHE_VARS}
+    env.update(JAXELBOW_CACHE_DIR=cache, JAX_PLATFORMS=os.environ.get("JAX_PLATFORMS", "cpu"))
+    return env
+
+
 def console(cache: str, out: str) -> float:
-    env = dict(os.environ, JAXELBOW_CACHE_DIR=cache, JAX_PLATFORMS=os.environ.get("JAX_PLATFORMS", "cpu"))
     t0 = time.perf_counter()
-    r = subprocess.run(["jaxelbow", "fit", "--out", out, "--no-progress"], env=env, capture_output=True, text=True)
+    r = subprocess.run([SCRIPT, "fit", "--out", out, "--no-progress"], env=_env(cache), capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if r.returncode != 0:
-        raise SystemExit(f"jaxelbow fit failed ({r.returncode}): {r.stderr.strip().splitlines()[-1:]}")
+        raise SystemExit(f"jaxelbow fit failed ({r.returncode}): {' '.join(r.stderr.strip().splitlines()[-1:])}")
     return wall
 
 
@@ -54,7 +67,7 @@ def wrap(mod, name, key):
     return g
 jf.fit = wrap(opt, "fit", "CORA fit")
 wrap(unc, "laplace", "Laplace step (MAP, intervals, profiles)")
-wrap(unc, "_profiles", "  of it: profiles")
+wrap(unc, "_profiles", "of it: profiles")
 wrap(ff, "plot_fit", "figure")
 t0 = time.perf_counter()
 rc = cli.main(["fit", "--out", sys.argv[1], "--no-progress"])
@@ -81,12 +94,14 @@ def main():
         cache = str(Path(tmp) / "cache")
         first = console(cache, str(Path(tmp) / "o1"))
         warm = [console(cache, str(Path(tmp) / f"o{i}")) for i in (2, 3)]
-        env = dict(os.environ, JAXELBOW_CACHE_DIR=cache, JAX_PLATFORMS=os.environ.get("JAX_PLATFORMS", "cpu"))
-        r = subprocess.run([sys.executable, "-c", STAGE_PROGRAM, str(Path(tmp) / "o4")], env=env, capture_output=True,
-                           text=True)
+        r = subprocess.run([sys.executable, "-c", STAGE_PROGRAM, str(Path(tmp) / "o4")], env=_env(cache),
+                           capture_output=True, text=True)
         if r.returncode != 0:
-            raise SystemExit(f"stage run failed: {r.stderr.strip().splitlines()[-3:]}")
-        stages = json.loads(r.stdout.strip().splitlines()[-1])["stages"]
+            raise SystemExit(f"stage run failed: {' '.join(r.stderr.strip().splitlines()[-3:])}")
+        run = json.loads(r.stdout.strip().splitlines()[-1])
+        if run["rc"] != 0:
+            raise SystemExit(f"jaxelbow fit in the stage run returned {run['rc']}: {r.stderr.strip()[-300:]}")
+        stages = run["stages"]
     best = min(warm)
     ratio = stages["its gradient (jit)"] / stages["simulate 256 sets (jit)"]
     rows = [{"what": "first call (empty caches)", "wall_s": first},
@@ -95,11 +110,13 @@ def main():
     md = ["| run or stage | wall [s] |", "|---|---:|"]
     md += [f"| `jaxelbow fit`, first call (empty caches) | {first:.1f} |",
            f"| `jaxelbow fit`, warm caches (best of 2) | {best:.1f} |"]
-    for k in ("CORA fit", "Laplace step (MAP, intervals, profiles)", "  of it: profiles", "figure",
+    for k in ("CORA fit", "Laplace step (MAP, intervals, profiles)", "of it: profiles", "figure",
               "command in process"):
-        md.append(f"| {k.strip()} (warm, in one process) | {stages[k]:.2f} |")
-    md += [f"| baseline: simulate the fit's 256 sets (jit) | {stages['simulate 256 sets (jit)'] * 1e3:.1f} ms |",
-           f"| their gradient (jit) | {stages['its gradient (jit)'] * 1e3:.1f} ms ({ratio:.1f}× the forward run) |"]
+        md.append(f"| {k} (warm, in one process) | {stages[k]:.2f} |")
+    md += [f"| baseline: simulate 256 sets of one condition (jit; the size of the fit's batch) | "
+           f"{stages['simulate 256 sets (jit)'] * 1e3:.1f} ms |",
+           f"| their gradient (jit; d sum(hand) / d K_p) | {stages['its gradient (jit)'] * 1e3:.1f} ms "
+           f"({ratio:.1f}× the forward run) |"]
     targets = [_results.target("first call, wall [s]", round(first, 1), f"< {FIRST_TARGET_S:g} s", first < FIRST_TARGET_S),
                _results.target("warm caches, wall [s]", round(best, 1), f"< {WARM_TARGET_S:g} s", best < WARM_TARGET_S)]
     ratio_first = first / FIRST_TARGET_S

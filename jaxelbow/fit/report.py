@@ -286,8 +286,9 @@ def result_to_dict(result: FitResult, *, data: Mapping | None = None, sensitivit
         out["identifiability"] = identifiability
     if channels is not None:
         out["channels"] = dict(channels)
-    if protocol is not None:
-        out.update(st.model.fit_record(st.model.default_subject if subject is None else subject, protocol))
+    if protocol is not None or subject is not None:
+        out.update(st.model.fit_record(st.model.default_subject if subject is None else subject,
+                                       st.model.default_protocol if protocol is None else protocol))
     out["provenance"] = provenance(argv)
     return out
 

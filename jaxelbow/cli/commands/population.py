@@ -245,6 +245,7 @@ def _run_fit(args, out) -> int:
 
     payload = population_fit_record(h, pooled, data={"source": str(src), "synthetic": synthetic, "sha256": file_sha256(src),
                                                      "subjects": responses.subjects(), "conditions": list(targets)},
+                                    model_record=ELBOW.fit_record(ELBOW.default_subject, ELBOW.default_protocol),
                                     argv=getattr(args, "argv", None), run_time_s=time.perf_counter() - t0)
     write_json(out / "population_fit.json", payload)
     from ...fit.hierarchical import write_subjects_csv

@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
     payload = selection_record(ELBOW, rows, data={"source": str(src), "synthetic": synthetic, "sha256": file_sha256(src),
                                                   "subjects": responses.subjects(), "n_traces": len(responses)},
                                settings={"starts": args.starts, "steps": args.steps, "seed": args.seed},
+                               model_record=ELBOW.fit_record(ELBOW.default_subject, ELBOW.default_protocol),
                                argv=getattr(args, "argv", None), run_time_s=time.perf_counter() - t0)
     write_json(out_dir / "selection.json", payload)
     write_selection_csv(out_dir / "selection.csv", rows, synthetic)
