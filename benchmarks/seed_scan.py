@@ -30,26 +30,26 @@ import numpy as np  # noqa: E402
 
 from benchmarks import _results  # noqa: E402
 from jaxelbow.models.elbow.presets import CONDITIONS, PAPER_INTRA_SUBJECT_CORA_MEAN  # noqa: E402
-from jaxelbow.synth.muscle import PAPER_TABLE2_SD, MuscleSettings, _peaks, generate_many, reference_peaks  # noqa: E402
-from jaxelbow.synth.pid import intra_subject_cora  # noqa: E402
+from jaxelbow.synth.muscle import PAPER_TABLE2_SD, MuscleSettings, calibration_report, generate_many, reference_peaks  # noqa: E402
 
 TOL_CORA = 0.05
 TOL_PEAK = 0.20
 
 
 def seed_row(seed: int, data, ref) -> dict:
-    table = intra_subject_cora(data.responses)["by_condition"]
-    peaks = _peaks(data.responses)
+    """One draw's own table and mean-trace peaks (the calibration's checks on this one dataset) and
+    whether it meets Table 2 by this scan's tolerances."""
+    report = calibration_report([data], ref)
     row = {"seed": seed}
     worst = 0.0
     ok = True
     for c in CONDITIONS:
-        m, sd = table[c]["mean"].total, table[c]["sd"].total
-        dm, dsd = m - PAPER_INTRA_SUBJECT_CORA_MEAN[c], sd - PAPER_TABLE2_SD[c]
-        depth = peaks[c][0] / ref[c][0] - 1.0
-        when = peaks[c][1] / ref[c][1] - 1.0
-        row[c] = {"mean": m, "sd": sd, "peak_mm": peaks[c][0] * 1e3, "peak_ms": peaks[c][1] * 1e3,
+        a, p = report["cora"][c], report["peaks"][c]
+        depth = p["peak_m"] / p["ref_peak_m"] - 1.0
+        when = p["time_s"] / p["ref_time_s"] - 1.0
+        row[c] = {"mean": a["mean"], "sd": a["sd"], "peak_mm": p["peak_m"] * 1e3, "peak_ms": p["time_s"] * 1e3,
                   "peak_depth_rel": depth, "peak_time_rel": when}
+        dm, dsd = a["mean"] - a["paper_mean"], a["sd"] - a["paper_sd"]
         worst = max(worst, abs(dm), abs(dsd))
         ok &= abs(dm) <= TOL_CORA and abs(dsd) <= TOL_CORA and abs(depth) <= TOL_PEAK and abs(when) <= TOL_PEAK
     row["max_cora_deviation"] = worst

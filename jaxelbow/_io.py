@@ -60,6 +60,23 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
+def pyplot():
+    """matplotlib's pyplot on the non-interactive Agg backend (figures are written to files)."""
+    import matplotlib  # deferred: matplotlib, figures only
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
+
+    return plt
+
+
+def save_figure(fig, path, *, dpi: int = 110) -> None:
+    """Write ``fig`` to ``path`` atomically, in the format its suffix names (png without one), and close it."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=str(path).rsplit(".", 1)[-1] if "." in str(path) else "png")
+    pyplot().close(fig)
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator:
     """Open a temporary file beside ``path`` for writing; rename it onto ``path`` on success."""

@@ -232,10 +232,10 @@ def selection_record(model, rows: list[dict], *, data: Mapping, settings: Mappin
 
 #: The columns of selection.csv: (row key of :func:`compare`, column name).
 SELECTION_COLUMNS = (("structure", "structure"), ("free", "free_quantities"), ("parameters", "parameters"),
-           ("samples", "samples"), ("cora", "cora"), ("iso18571", "iso18571"), ("log_likelihood", "log_likelihood"),
-           ("aic", "aic"), ("bic", "bic"), ("delta_aic", "delta_aic"), ("delta_bic", "delta_bic"),
-           ("heldout_cora", "heldout_cora"), ("heldout_iso18571", "heldout_iso18571"),
-           ("heldout_nlpd", "heldout_nlpd_nats_per_sample"))
+                     ("samples", "samples"), ("cora", "cora"), ("iso18571", "iso18571"),
+                     ("log_likelihood", "log_likelihood"), ("aic", "aic"), ("bic", "bic"), ("delta_aic", "delta_aic"),
+                     ("delta_bic", "delta_bic"), ("heldout_cora", "heldout_cora"),
+                     ("heldout_iso18571", "heldout_iso18571"), ("heldout_nlpd", "heldout_nlpd_nats_per_sample"))
 
 
 def write_selection_csv(path, rows, synthetic, label="scored on SYNTHETIC virtual volunteers (jaxelbow synth), not "

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_path
+from .._io import atomic_path, pyplot, save_figure
 from ..errors import InputError
 from ..metrics import Corridor
 from ..models.elbow.presets import CONDITION_LABELS, CONDITIONS
@@ -190,11 +190,7 @@ def plot_simulation_vs_test(path, simulations: Mapping, corridors: Mapping, cora
 def plot_trajectory(path, traj, title: str) -> None:
     """One simulated trajectory (``jaxelbow simulate --plot``, the elbow jerk test on the body): the hand's
     vertical displacement and the active and passive torques over time."""
-    import matplotlib  # deferred: matplotlib, figures only
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
-
+    plt = pyplot()
     t_ms = np.asarray(traj.time) * 1e3
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, constrained_layout=True)
     a1.plot(t_ms, np.asarray(traj.hand_y) * 1e3, color="C0")
@@ -206,6 +202,4 @@ def plot_trajectory(path, traj, title: str) -> None:
     a2.set_xlabel("time [ms]")
     a2.set_ylabel("torque [N·m]")
     a2.legend()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format=str(path).rsplit(".", 1)[-1] if "." in str(path) else "png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import precision
-from .._io import atomic_path
+from .._io import pyplot, save_figure
 from ..model import display_unit
 from ..fit.optimize import FitResult
 from .figures import plot_simulation_vs_test
@@ -40,22 +40,6 @@ def plot_fit(path, result: FitResult, references, *, subject=None, protocol=None
     )
 
 
-def _plt():
-    import matplotlib  # deferred: matplotlib, figures only
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
-
-    return plt
-
-
-def _save(fig, path) -> None:
-    plt = _plt()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-
-
 def plot_trace_fit(path, result: FitResult, references, channels, *, subject=None, protocol=None,
                    synthetic: bool = False) -> None:
     """A fit to test traces, any model: a panel per condition (row) and channel (column) with the test
@@ -68,7 +52,7 @@ def plot_trace_fit(path, result: FitResult, references, channels, *, subject=Non
     with precision.batch():
         y = {k: np.asarray(v) for k, v in model.simulate_channels(P, subject, protocol).items()}
     t = np.asarray(model.output_times(protocol)) * 1e3
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(len(conds), len(channels), figsize=(4.2 * len(channels), 3.2 * len(conds)),
                              squeeze=False, constrained_layout=True)
     for i, c in enumerate(conds):
@@ -86,7 +70,7 @@ def plot_trace_fit(path, result: FitResult, references, channels, *, subject=Non
             ax.legend(fontsize=7)
     fig.suptitle(f"jaxelbow {model.name} fit" + (" on SYNTHETIC data made by the model (not people)" if synthetic
                                                  else ""))
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_population_trace_fit(path, res, traces, subjects, protocol, channels, condition: str,
@@ -117,7 +101,7 @@ def plot_population_trace_fit(path, res, traces, subjects, protocol, channels, c
     t = np.asarray(model.output_times(protocol))
     title = (f"population fit, {condition}: {len(tests)}" + ("" if len(tests) == len(h.subjects) else
              f" of {len(h.subjects)}") + " subjects" + (" (SYNTHETIC, made by the model: not people)" if synthetic else ""))
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(channels), figsize=(max(4.6 * len(channels), 8.0), 3.9), constrained_layout=True,
                              squeeze=False)
     for ax, ch in zip(axes[0], channels):
@@ -133,4 +117,4 @@ def plot_population_trace_fit(path, res, traces, subjects, protocol, channels, c
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7, loc="best")
     fig.suptitle(title, fontsize=10)
-    _save(fig, path)
+    save_figure(fig, path)

@@ -15,7 +15,7 @@ from ..errors import InputError
 from ..models.body.controller import BodyParams
 from ..models.body.data import CHANNEL_UNITS
 from ..models.body.model import BODY
-from ..testdata import TestTraces
+from ..testdata import TestTraces, mean_of_tests
 
 __all__ = ["SYNTHETIC_NOISE", "SYNTHETIC_TRUTH", "SYNTHETIC_SPREAD", "synthetic_body_traces", "synthetic_body_tests"]
 
@@ -92,5 +92,5 @@ def synthetic_body_tests(params_by_condition, protocol, subject=None, *, n_subje
         for c, chans in tr.items():
             for ch, (t, y) in chans.items():
                 runs.setdefault(c, {}).setdefault(ch, []).append((s, 1, t, y))
-    mean = {c: {ch: (r[0][2], np.mean([x[3] for x in r], axis=0)) for ch, r in d.items()} for c, d in runs.items()}
+    mean = {c: {ch: mean_of_tests(r)[:2] for ch, r in d.items()} for c, d in runs.items()}
     return TestTraces(mean, trials=runs), per_subject

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..._io import atomic_path
+from ..._io import pyplot, save_figure
 from ...errors import InputError
 from .anthropometry import SEGMENTS
 from .rollout import STICK_SITES
@@ -73,22 +73,6 @@ def _check_order():
         raise InputError("stick-figure point order differs from the rollout's (jaxelbow.models.body.figures)")
 
 
-def _plt():
-    import matplotlib  # deferred: matplotlib, figures only
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # deferred: matplotlib, figures only
-
-    return plt
-
-
-def _save(fig, path):
-    plt = _plt()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format=str(path).rsplit(".", 1)[-1] if "." in str(path) else "png")
-    plt.close(fig)
-
-
 def plot_body_run(path, out, title: str, *, literature: bool = False, views=None):
     """Stick figures and channel histories of one run (:class:`jaxelbow.models.body.rollout.BodyOutputs`
     with ``save="trajectory"``): the stick ``views`` (default :func:`stick_views`: the view that
@@ -101,7 +85,7 @@ def plot_body_run(path, out, title: str, *, literature: bool = False, views=None
     stick = np.asarray(out.stick)
     if stick.ndim != 3:
         raise InputError("plot_body_run takes the outputs of one parameter set")
-    plt = _plt()
+    plt = pyplot()
     from matplotlib import cm  # deferred: matplotlib, figures only
 
     t = np.asarray(out.time)
@@ -163,7 +147,7 @@ def plot_body_run(path, out, title: str, *, literature: bool = False, views=None
     for ax in (ax_x, ax_a, ax_b):
         ax.grid(alpha=0.3)
         ax.axvline(0, color="0.6", lw=0.8)
-    _save(fig, path)
+    save_figure(fig, path)
     return fig
 
 
